@@ -1,0 +1,18 @@
+"""mpsph: a plugin-based framework for comparing particle methods on free-surface flows.
+
+The core defines the interfaces (:class:`Kernel`, :class:`OperatorSet`, :class:`Rheology`,
+:class:`FreeSurfaceDetector`, :class:`PressureSolver`, :class:`Scene`, :class:`Metric`), the time
+loop, neighbour search, metrics and output; the methods themselves come from plugins.
+"""
+from .components import (Component, FreeSurfaceDetector, Kernel, Metric, OperatorSet, PressureSolver,
+                         Rheology, Scene, SolveInfo, CaseInfo)
+from .errors import MpsphError, PluginError, SimulationError, StudyError
+from .hookspecs import hookimpl
+from .params import Params, param
+from .scene import SceneData, lattice
+from .state import DUMMY, FLUID, WALL, Pairs, State
+
+__version__ = "0.1.0"
+__all__ = ["Component", "FreeSurfaceDetector", "Kernel", "Metric", "OperatorSet", "PressureSolver",
+           "Rheology", "Scene", "SolveInfo", "CaseInfo", "MpsphError", "PluginError", "SimulationError", "StudyError",
+           "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State"]

@@ -1,0 +1,224 @@
+"""The interfaces a plugin implements: one small class per concept.
+
+Every component has a ``name`` (unique within its kind, used in study files) and a ``Params``
+model declaring its parameters with units (:mod:`mpsph.params`). The core calls them in one
+order per step (see :mod:`mpsph.simulation`): neighbour pairs -> kernel weights -> operators ->
+free-surface detection -> pressure solve and correction.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from .params import Params
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .context import StepContext
+    from .scene import SceneData
+    from .state import Pairs, State
+
+
+class Component:
+    """Base of every plugin component: a name, declared parameters, and their validated values."""
+
+    name: ClassVar[str]
+    kind: ClassVar[str]
+    Params: ClassVar[type[Params]] = Params
+
+    def __init__(self, params: Params | None = None, **values: Any) -> None:
+        if params is not None and values:
+            raise TypeError("give either a Params instance or keyword values, not both")
+        self.params = params if params is not None else self.Params(**values)
+
+    def __repr__(self) -> str:
+        values = ", ".join(f"{k}={v!r}" for k, v in self.params.model_dump().items())
+        return f"{type(self).__name__}({values})"
+
+
+class Kernel(Component, ABC):
+    """Weight function w(r; re) of a particle pair at distance r (m) for a support radius re (m).
+
+    ``weight`` is w(r) for 0 < r < re and 0 beyond, ``derivative`` is dw/dr, both vectorised over
+    an array of distances and valid in ``dim`` = 2 or 3 dimensions. MPS weights are
+    dimensionless (w = re/r - 1); SPH kernels carry 1/m^dim and integrate to 1.
+    """
+
+    kind = "kernel"
+
+    @abstractmethod
+    def weight(self, r: np.ndarray, re: float, dim: int) -> np.ndarray: ...
+
+    @abstractmethod
+    def derivative(self, r: np.ndarray, re: float, dim: int) -> np.ndarray: ...
+
+
+class OperatorSet(Component, ABC):
+    """The discrete differential operators of one method, on the pairs of one radius.
+
+    Each method returns one value per particle; rows of particles that are not FLUID may be zero
+    where only fluid particles need them (accelerations). ``prepare`` is called once before the
+    run with the kernel, the initial spacing l0 (m) and the dimension, so lattice constants such
+    as n0 and lambda can be computed per radius (:func:`mpsph.lattice.lattice_offsets`).
+    """
+
+    kind = "operators"
+
+    def prepare(self, kernel: Kernel, l0: float, dim: int) -> None:
+        self.kernel, self.l0, self.dim = kernel, l0, dim
+
+    @abstractmethod
+    def number_density(self, pairs: Pairs) -> np.ndarray:
+        """n_i = sum_{j != i} w_ij, the method's measure of local compression (kernel units)."""
+
+    @abstractmethod
+    def reference_density(self, re: float) -> float:
+        """n0: the number density of an interior particle of the initial lattice for radius re."""
+
+    @abstractmethod
+    def gradient(self, pairs: Pairs, phi: np.ndarray) -> np.ndarray:
+        """<grad phi>_i, (N, d) for a scalar field (N,), (N, d, d) with [i, a, b] = d phi_b/d x_a for a vector field."""
+
+    @abstractmethod
+    def divergence(self, pairs: Pairs, u: np.ndarray) -> np.ndarray:
+        """<div u>_i, (N,) for a vector field (N, d), units of u per m."""
+
+    @abstractmethod
+    def laplacian(self, pairs: Pairs, phi: np.ndarray) -> np.ndarray:
+        """<lap phi>_i, same shape as phi, units of phi per m^2."""
+
+    @abstractmethod
+    def laplacian_coefficients(self, pairs: Pairs) -> np.ndarray:
+        """c_k per pair k = (i, j) with <lap phi>_i = sum_j c_ij (phi_j - phi_i), 1/m^2; 0 where j is skipped."""
+
+    @abstractmethod
+    def pressure_gradient(self, pairs: Pairs, p: np.ndarray, rho: float) -> np.ndarray:
+        """(1/rho) <grad p>_i, (N, d) m/s^2, in the form the method uses to move particles."""
+
+    @abstractmethod
+    def viscous_acceleration(self, pairs: Pairs, u: np.ndarray, mu: np.ndarray, rho: float) -> np.ndarray:
+        """(1/rho) <div tau>_i, (N, d) m/s^2, for tau = mu(|gamma|) gamma with per-particle mu (Pa s)."""
+
+    def explicit_viscous_limit(self, re: float, nu_max: float) -> float:
+        """Largest stable forward-Euler dt (s) of the viscous term for kinematic viscosity nu_max (m^2/s)."""
+        return np.inf
+
+
+class Rheology(Component, ABC):
+    """The constitutive law tau = mu(|gamma|) gamma: viscosity (Pa s) from the shear-rate magnitude (1/s).
+
+    ``needs_strain_rate`` is False for a law whose viscosity does not depend on the shear rate:
+    the core then skips the strain-rate stage altogether.
+    """
+
+    kind = "rheology"
+    needs_strain_rate: ClassVar[bool] = True
+
+    @abstractmethod
+    def viscosity(self, shear_rate: np.ndarray) -> np.ndarray:
+        """mu(|gamma|) per particle, Pa s, for shear-rate magnitudes |gamma| (1/s), eq. (13) of Xiang & Chen 2012."""
+
+    @abstractmethod
+    def max_viscosity(self) -> float:
+        """The largest viscosity the law can return (Pa s): bounds the explicit viscous time step."""
+
+
+class FreeSurfaceDetector(Component, ABC):
+    """Decides which particles lie on the free surface (pressure p = 0 there)."""
+
+    kind = "free_surface"
+    stage: ClassVar[str] = "free_surface"
+
+    @abstractmethod
+    def detect(self, ctx: StepContext) -> np.ndarray:
+        """Boolean (N,) flags at the predicted positions; ``ctx.pairs(self.stage)`` gives the pairs."""
+
+
+@dataclass
+class SolveInfo:
+    """What a pressure solve reports: Krylov iterations, relative residual, unknowns, convergence."""
+
+    iterations: int
+    residual: float
+    unknowns: int
+    converged: bool = True
+
+
+class PressureSolver(Component, ABC):
+    """Builds and solves the pressure equation at the predicted state and corrects u and x.
+
+    Called once per step after the explicit prediction (u*, x*) and the free-surface detection;
+    it writes ``ctx.state.p`` and corrects ``ctx.state.u`` and ``ctx.state.x`` in place
+    (``ctx.previous`` holds x^n and u^n for methods whose position update needs them).
+    ``stages`` names the radii it reads through ``ctx.pairs``.
+    """
+
+    kind = "pressure"
+    stages: ClassVar[tuple[str, ...]] = ("pressure", "operators")
+
+    @abstractmethod
+    def solve(self, ctx: StepContext) -> SolveInfo: ...
+
+
+class Scene(Component, ABC):
+    """Initial particles, walls, gravity and domain of a case, at a given particle spacing."""
+
+    kind = "scene"
+
+    @abstractmethod
+    def build(self, spacing: float) -> SceneData:
+        """The scene discretised with initial spacing l0 = ``spacing`` (m)."""
+
+
+@dataclass
+class CaseInfo:
+    """What a metric knows of the case it measures: method label, spacing l0 (m), the scene,
+    the fluid density (kg/m^3), the end time (s) and the study file's folder (for reference data)."""
+
+    method: str
+    spacing: float
+    scene: SceneData
+    density: float
+    end: float
+    base_dir: Any
+
+
+class Metric(Component, ABC):
+    """A quantity sampled during a run and compared with a reference after it.
+
+    ``sample`` returns named scalars at one instant (recorded with the time ``t`` as a series);
+    ``evaluate`` turns one case's series into summary numbers (errors against the reference);
+    ``compare`` summarises the cases of one method across resolutions (convergence), and ``plot``
+    draws all cases of a study into one PNG. Names of the numbers should start with the metric's.
+    """
+
+    kind = "metric"
+
+    @abstractmethod
+    def sample(self, state: State, scene: SceneData) -> dict[str, float]: ...
+
+    def evaluate(self, series: dict[str, np.ndarray], case: CaseInfo) -> dict[str, Any]:
+        return {}
+
+    def compare(self, cases: list[dict[str, Any]]) -> dict[str, Any]:
+        """Cross-resolution numbers for one method; ``cases`` sorted coarse to fine, each with
+        'spacing', 'series' (arrays by name) and 'info' (:class:`CaseInfo`)."""
+        return {}
+
+    def plot(self, cases: list[dict[str, Any]], path: Any) -> Any:
+        """Draw every case (each with 'method', 'spacing', 'series', 'info') into a PNG at ``path``;
+        return the path written, or None."""
+        return None
+
+
+KINDS: dict[str, type[Component]] = {
+    "kernel": Kernel,
+    "operators": OperatorSet,
+    "rheology": Rheology,
+    "free_surface": FreeSurfaceDetector,
+    "pressure": PressureSolver,
+    "scene": Scene,
+    "metric": Metric,
+}

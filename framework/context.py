@@ -1,0 +1,78 @@
+"""What a stage sees during one step: the state, the step's constants, and pairs per stage radius."""
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .neighbours import NeighbourSearch
+from .state import Pairs, State
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .components import Kernel, OperatorSet
+
+
+class StageTimer:
+    """Exclusive wall time per stage name (s): time spent in a nested stage is not counted twice."""
+
+    def __init__(self) -> None:
+        self.totals: dict[str, float] = {}
+        self._stack: list[list[Any]] = []
+
+    def __call__(self, name: str) -> "StageTimer":
+        self._stack.append([name, time.perf_counter(), 0.0])
+        return self
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: Any) -> None:
+        name, start, child = self._stack.pop()
+        spent = time.perf_counter() - start
+        self.totals[name] = self.totals.get(name, 0.0) + spent - child
+        if self._stack:
+            self._stack[-1][2] += spent
+
+
+class StepContext:
+    """The context of one step.
+
+    ``state`` is the particle state being advanced; ``previous`` holds (x^n, u^n) of the step's start;
+    ``rho`` is the fluid density (kg/m^3), ``dt`` the step (s), ``l0`` the initial spacing (m),
+    ``gravity`` (m/s^2); ``timer(name)`` times a stage (``with ctx.timer("assembly"): ...``); ``radii`` maps stage names to effective radii (m). ``pairs(stage)``
+    returns the pairs of that stage's radius at the current positions: computed once per radius and
+    position update, and shared by all stages (call ``moved()`` after changing positions).
+    """
+
+    def __init__(self, state: State, *, rho: float, dt: float, l0: float, gravity: np.ndarray,
+                 kernel: Kernel, operators: OperatorSet, radii: dict[str, float],
+                 search: NeighbourSearch, timer: StageTimer | None = None) -> None:
+        self.state, self.rho, self.dt, self.l0, self.gravity = state, rho, dt, l0, gravity
+        self.kernel, self.operators, self.radii, self.search = kernel, operators, radii, search
+        self.timer = timer if timer is not None else StageTimer()
+        self.previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._cache: dict[float, Pairs] = {}
+        self.pair_builds = 0
+
+    def moved(self) -> None:
+        """Positions changed: forget the cached pairs."""
+        self._cache.clear()
+
+    def radius(self, stage: str) -> float:
+        try:
+            return self.radii[stage]
+        except KeyError:
+            raise KeyError(f"no effective radius for stage {stage!r}; known: {', '.join(self.radii)}") from None
+
+    def pairs(self, stage: str) -> Pairs:
+        re = self.radius(stage)
+        cached = self._cache.get(re)
+        if cached is None:
+            indptr, indices, rij, r = self.search.pairs(self.state.x, re)
+            d = self.state.dim
+            cached = Pairs(re, indptr, indices, rij, r, self.kernel.weight(r, re, d),
+                           self.kernel.derivative(r, re, d), self.state.kind)
+            self._cache[re] = cached
+            self.pair_builds += 1
+        return cached

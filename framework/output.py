@@ -1,0 +1,168 @@
+"""Particle snapshots that ParaView opens (VTU files plus a PVD collection) and run summaries.
+
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``), so a
+run that stops at any point leaves only complete files and a PVD listing every snapshot so far.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import uuid
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from .errors import MpsphError
+
+
+def _atomic(path: Path, write) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file next to ``path``, then move it into place."""
+    path = Path(path)
+    # a plain open (not mkstemp) so the file gets the usual umask permissions, not 0600
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8, line endings unchanged) to ``path`` atomically."""
+    return _atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8", newline=""))
+
+
+def _point_array(a: np.ndarray, n: int, d: int, name: str) -> np.ndarray:
+    """A field as VTU stores it: bool -> uint8, int8 -> int32, (N, d) vectors padded to (N, 3)."""
+    a = np.asarray(a)
+    if a.shape[:1] != (n,):
+        raise ValueError(f"field '{name}' has shape {a.shape}, expected ({n}, ...)")
+    if a.dtype == np.bool_:
+        a = a.astype(np.uint8)
+    elif a.dtype == np.int8:
+        a = a.astype(np.int32)
+    if a.ndim == 2 and a.shape[1] == d < 3:
+        a = np.hstack([a, np.zeros((n, 3 - d), dtype=a.dtype)])
+    return np.ascontiguousarray(a)
+
+
+class SnapshotWriter:
+    """Writes ``{basename}_{index:05d}.vtu`` per snapshot and keeps ``{basename}.pvd`` up to date."""
+
+    def __init__(self, directory: Path, basename: str = "particles") -> None:
+        self.directory, self.basename = Path(directory), basename
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._files: list[tuple[float, Path]] = []
+
+    @property
+    def files(self) -> list[tuple[float, Path]]:
+        """(time in s, path) of every snapshot written so far."""
+        return list(self._files)
+
+    @property
+    def pvd_path(self) -> Path:
+        return self.directory / f"{self.basename}.pvd"
+
+    def write(self, t: float, x: np.ndarray, fields: dict[str, np.ndarray]) -> Path:
+        """Write positions ``x`` (N, d) m at time ``t`` s with per-particle ``fields``; return the VTU path."""
+        x = np.asarray(x, dtype=np.float64)
+        n, d = x.shape
+        points = np.hstack([x, np.zeros((n, 3 - d))]) if d < 3 else x
+        point_data = {k: _point_array(v, n, d, k) for k, v in fields.items()}
+        mesh = meshio.Mesh(points, [("vertex", np.arange(n).reshape(-1, 1))], point_data=point_data)
+        path = self.directory / f"{self.basename}_{len(self._files):05d}.vtu"
+        _atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", binary=True,
+                                               compression="zlib"))
+        self._files.append((float(t), path))
+        self._write_pvd()
+        return path
+
+    def _write_pvd(self) -> None:
+        root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
+        coll = ET.SubElement(root, "Collection")
+        for t, p in self._files:
+            ET.SubElement(coll, "DataSet", timestep=repr(t), group="", part="0",
+                          file=os.path.relpath(p, self.directory))
+        ET.indent(root)
+        atomic_write_text(self.pvd_path, '<?xml version="1.0"?>\n' + ET.tostring(root, "unicode") + "\n")
+
+
+def read_snapshot(path: Path, dim: int = 3) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Read a VTU: positions (N, dim) m and point data (3-column fields trimmed to ``dim`` too).
+
+    Stored dtypes are kept (bool fields come back as uint8, int8 as int32).
+    """
+    try:
+        mesh = meshio.read(path, file_format="vtu")
+    except SystemExit:  # meshio's vtu reader calls sys.exit on a malformed file
+        raise MpsphError(f"{path}: cannot read snapshot: not a valid VTU file") from None
+    except Exception as e:
+        raise MpsphError(f"{path}: cannot read snapshot: {e}") from None
+    fields = {k: (v[:, :dim] if v.ndim == 2 and v.shape[1] == 3 else v)
+              for k, v in mesh.point_data.items()}
+    return np.asarray(mesh.points[:, :dim], dtype=np.float64), fields
+
+
+def read_pvd(path: Path) -> list[tuple[float, Path]]:
+    """(time in s, absolute path) of every DataSet in a PVD collection, in file order."""
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+        return [(float(ds.get("timestep", "0")), (path.parent / ds.attrib["file"]).resolve())
+                for ds in root.iter("DataSet")]
+    except (OSError, ET.ParseError, KeyError, ValueError) as e:
+        raise MpsphError(f"{path}: cannot read collection: {e}") from None
+
+
+def _plain(obj):
+    """Numpy scalars/arrays, tuples and paths as plain JSON values; NaN and inf become None."""
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
+    elif isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json(path: Path, obj) -> Path:
+    """Write ``obj`` as indented JSON atomically (numpy types converted, NaN/inf as null)."""
+    return atomic_write_text(path, json.dumps(_plain(obj), indent=2, allow_nan=False) + "\n")
+
+
+def write_summary(directory: Path, rows: list[dict]) -> tuple[Path, Path]:
+    """Write ``summary.json`` and ``summary.csv`` (one row per dict, columns in first-seen order)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    rows = [_plain(r) for r in rows]
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow(["" if (v := r.get(c)) is None else
+                    json.dumps(v) if isinstance(v, (list, dict)) else v for c in columns])
+    return (write_json(directory / "summary.json", rows),
+            atomic_write_text(directory / "summary.csv", buf.getvalue()))
+
+
+def read_summary(directory: Path) -> list[dict]:
+    """The rows of ``summary.json`` in ``directory``."""
+    path = Path(directory) / "summary.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise MpsphError(f"{path}: cannot read summary: {e}") from None

@@ -1,0 +1,54 @@
+"""Declared parameters: every plugin parameter has a type, a default, a unit and a description.
+
+A component declares its parameters as a pydantic model derived from :class:`Params`, each field
+made with :func:`param`::
+
+    class Params(mpsph.Params):
+        beta: float = mpsph.param(0.97, unit="1", description="threshold n*/n0 below which ...", gt=0)
+
+The unit is an SI unit string (``"1"`` for dimensionless). Unknown keys are errors.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Params(BaseModel):
+    """Base of every component's parameter model: frozen, and unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def param(default: Any, *, unit: str, description: str, **constraints: Any) -> Any:
+    """A declared parameter: default, SI unit, description and pydantic constraints (gt, ge, ...)."""
+    return Field(default, description=description, json_schema_extra={"unit": unit}, **constraints)
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """What a user needs to know about one parameter."""
+
+    name: str
+    type: str
+    default: Any
+    unit: str
+    description: str
+
+
+def _type_name(annotation: Any) -> str:
+    return getattr(annotation, "__name__", None) or str(annotation).replace("typing.", "")
+
+
+def describe(params: type[Params]) -> list[ParamInfo]:
+    """The declared parameters of a parameter model, in declaration order."""
+    out = []
+    for name, field in params.model_fields.items():
+        extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+        if "unit" not in extra:
+            raise TypeError(f"{params.__qualname__}.{name} is declared without a unit; use mpsph.param()")
+        out.append(ParamInfo(name, _type_name(field.annotation), field.default, str(extra["unit"]),
+                             field.description or ""))
+    return out

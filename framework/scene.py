@@ -1,0 +1,87 @@
+"""What a scene hands to the time loop: particles, gravity, domain and what the case needs."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .state import DUMMY, FLUID, WALL
+
+
+@dataclass
+class SceneData:
+    """A discretised scene (SI units).
+
+    x: initial positions (N, d) m; kind: FLUID, WALL or DUMMY per particle; l0: initial spacing, m;
+    gravity: (d,) m/s^2; domain: (lower, upper) corners, m, outside which a particle is lost;
+    free_surface: whether the case has one (if not, free-surface detection is skipped);
+    lengths: named characteristic lengths (m) that metrics scale by, e.g. ``column_width``;
+    u: initial velocities (N, d) m/s, zero by default.
+    """
+
+    x: np.ndarray
+    kind: np.ndarray
+    l0: float
+    gravity: np.ndarray
+    domain: tuple[np.ndarray, np.ndarray]
+    free_surface: bool = True
+    lengths: dict[str, float] = field(default_factory=dict)
+    u: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.x = np.ascontiguousarray(self.x, dtype=np.float64)
+        self.kind = np.ascontiguousarray(self.kind, dtype=np.int8)
+        self.gravity = np.asarray(self.gravity, dtype=np.float64)
+        if self.u is None:
+            self.u = np.zeros_like(self.x)
+        if self.gravity.shape != (self.dim,):
+            raise ValueError(f"gravity must have {self.dim} components, got {self.gravity.shape}")
+
+    @property
+    def dim(self) -> int:
+        return self.x.shape[1]
+
+    @property
+    def walls(self) -> bool:
+        return bool(np.any(self.kind != FLUID))
+
+    def counts(self) -> dict[str, int]:
+        return {"fluid": int(np.sum(self.kind == FLUID)), "wall": int(np.sum(self.kind == WALL)),
+                "dummy": int(np.sum(self.kind == DUMMY))}
+
+
+def lattice(lower, upper, spacing: float) -> np.ndarray:
+    """Cell-centred square (2D) or cubic (3D) lattice filling the box [lower, upper], (M, d) m.
+
+    Points sit at lower + (k + 1/2) l0, so a box of width W holds round(W / l0) particles per row.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    counts = np.rint((upper - lower) / spacing).astype(int)
+    if np.any(counts <= 0):
+        return np.zeros((0, lower.size))
+    axes = [lower[a] + (np.arange(counts[a]) + 0.5) * spacing for a in range(lower.size)]
+    grid = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grid], axis=1)
+
+
+def container(inner_lower, inner_upper, spacing: float, layers: int, pressure_layers: int,
+              open_sides: set[tuple[int, int]] = frozenset()) -> tuple[np.ndarray, np.ndarray]:
+    """Wall particles of a box open at the top: (x, kind) with ``layers`` layers of spacing l0.
+
+    The fluid may fill [inner_lower, inner_upper]; the walls surround it on every side except the
+    top of the last axis and the sides listed in ``open_sides`` as (axis, -1 or +1). The
+    ``pressure_layers`` layers nearest the fluid are WALL particles (pressure solved), the rest
+    DUMMY (number density only). The layer of a corner particle is its largest distance in layers.
+    """
+    lower, upper = np.asarray(inner_lower, float), np.asarray(inner_upper, float)
+    d = lower.size
+    opened = set(open_sides) | {(d - 1, +1)}
+    ext_lo = np.array([lower[a] - (0 if (a, -1) in opened else layers * spacing) for a in range(d)])
+    ext_hi = np.array([upper[a] + (0 if (a, +1) in opened else layers * spacing) for a in range(d)])
+    pts = lattice(ext_lo, ext_hi, spacing)
+    below = np.floor((lower - pts) / spacing + 1e-9)
+    above = np.floor((pts - upper) / spacing + 1e-9)
+    depth = np.max(np.maximum(np.maximum(below, above), -1), axis=1)
+    pts, depth = pts[depth >= 0], depth[depth >= 0]
+    kind = np.where(depth < pressure_layers, WALL, DUMMY).astype(np.int8)
+    return pts, kind

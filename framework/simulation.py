@@ -1,0 +1,221 @@
+"""The time loop, assembled from the stages a case needs.
+
+One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves projection SPH):
+
+1. ``strain_rate``  (only if the rheology needs it) |gamma| from the velocity gradient of u^n, then mu
+2. ``viscous``      (only if the viscosity is non-zero) a_visc = (1/rho) div tau at x^n
+3. ``predict``      u* = u^n + dt (a_visc + g), x* = x^n + dt u*   (fluid particles)
+4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity
+5. ``free_surface`` (only if the scene has a free surface) flags at x*
+6. ``pressure``     the pressure solver writes p and corrects u and x
+Pairs are computed on demand per stage radius, once per position update (:class:`StepContext`).
+The stages that ran are recorded in :attr:`Simulation.stages`.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .components import FreeSurfaceDetector, Kernel, OperatorSet, PressureSolver, Rheology
+from .context import StageTimer, StepContext
+from .errors import SimulationError
+from .neighbours import NeighbourSearch
+from .scene import SceneData
+from .state import FLUID, State
+
+
+@dataclass
+class Method:
+    """One particle method: its components and the effective radius of each stage as re/l0."""
+
+    label: str
+    kernel: Kernel
+    operators: OperatorSet
+    free_surface: FreeSurfaceDetector | None
+    pressure: PressureSolver
+    radii: dict[str, float]
+
+
+def shear_rate_magnitude(grad_u: np.ndarray) -> np.ndarray:
+    """|gamma| = sqrt(gamma:gamma / 2) with gamma = grad u + grad u^T (eq. 13 of Xiang & Chen 2012 in 2D), 1/s."""
+    gamma = grad_u + np.swapaxes(grad_u, 1, 2)
+    return np.sqrt(0.5 * np.einsum("nab,nab->n", gamma, gamma))
+
+
+@dataclass
+class RunResult:
+    """What a run produced: status ('finished' or 'failed'), steps, wall seconds, the metric time series,
+    the stages that ran, seconds per stage, pressure-solve statistics and, if it failed, the diagnosis."""
+
+    status: str
+    steps: int
+    wall_seconds: float
+    series: dict[str, list[float]]
+    stages: list[str]
+    stage_seconds: dict[str, float]
+    solver: dict[str, float]
+    diagnosis: dict[str, Any] | None = None
+    state: State | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Simulation:
+    """A case: a discretised scene, a fluid (density in kg/m^3 and a rheology) and a method.
+
+    ``dt`` is the time step (s), capped at ``cfl * l0 / u_max`` if ``cfl`` is given; ``end`` the
+    end time (s); metrics are sampled every ``sample_interval`` s, snapshots written at
+    ``snapshot_times`` (s) through ``writer(t, state)``. ``skin`` is the neighbour-list skin in l0.
+    """
+
+    def __init__(self, scene: SceneData, *, density: float, rheology: Rheology, method: Method,
+                 dt: float, end: float, cfl: float | None = None, sample_interval: float | None = None,
+                 snapshot_times: tuple[float, ...] = (), sampler: Callable[[State], dict[str, float]] | None = None,
+                 writer: Callable[[float, State], None] | None = None, skin: float = 0.3) -> None:
+        self.scene, self.rho, self.rheology, self.method = scene, float(density), rheology, method
+        self.dt, self.end, self.cfl = float(dt), float(end), cfl
+        self.sample_interval = float(sample_interval or end / 100)
+        self.snapshot_times = sorted(float(t) for t in snapshot_times)
+        self.sampler, self.writer = sampler, writer
+        l0, dim = scene.l0, scene.dim
+        self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
+        method.operators.prepare(method.kernel, l0, dim)
+        radii = {stage: k * l0 for stage, k in method.radii.items()}
+        self.search = NeighbourSearch(max(radii.values()), skin * l0)
+        self.timer = StageTimer()
+        self.ctx = StepContext(self.state, rho=self.rho, dt=self.dt, l0=l0, gravity=scene.gravity,
+                               kernel=method.kernel, operators=method.operators, radii=radii, search=self.search,
+                               timer=self.timer)
+        self._search_pairs = self.search.pairs
+        self.search.pairs = self._timed_pairs  # type: ignore[method-assign]
+        fluid = self.state.kind == FLUID
+        self.moving_walls = bool(np.any(self.state.u[~fluid] != 0.0))
+        self.state.mu = rheology.viscosity(np.zeros(self.state.n))
+        self.stages = self._assemble()
+
+    def _timed_pairs(self, x, re):
+        with self.timer("neighbours"):
+            return self._search_pairs(x, re)
+
+    def _assemble(self) -> list[str]:
+        stages = []
+        if self.rheology.needs_strain_rate:
+            stages.append("strain_rate")
+        if self.rheology.needs_strain_rate or self.rheology.max_viscosity() > 0:
+            stages.append("viscous")
+        stages.append("predict")
+        if self.moving_walls:
+            stages.append("wall_motion")
+        if self.scene.free_surface and self.method.free_surface is not None:
+            stages.append("free_surface")
+        stages.append("pressure")
+        return stages
+
+    # ------------------------------------------------------------------ one step
+    def step(self, dt: float) -> Any:
+        st, ctx, ops, timer = self.state, self.ctx, self.method.operators, self.timer
+        ctx.dt = dt
+        ctx.previous = (st.x.copy(), st.u.copy())
+        fluid = st.kind == FLUID
+        acc = np.zeros_like(st.u)
+        if "strain_rate" in self.stages:
+            pairs = ctx.pairs("operators")
+            with timer("strain_rate"):
+                st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.gradient(pairs, st.u)))
+        if "viscous" in self.stages:
+            pairs = ctx.pairs("operators")
+            with timer("viscous"):
+                acc += ops.viscous_acceleration(pairs, st.u, st.mu, self.rho)
+        with timer("predict"):
+            acc[fluid] += self.scene.gravity
+            st.u[fluid] += dt * acc[fluid]
+            st.x[fluid] += dt * st.u[fluid]
+            if self.moving_walls:
+                st.x[~fluid] += dt * st.u[~fluid]
+            ctx.moved()
+        if "free_surface" in self.stages:
+            detector = self.method.free_surface
+            ctx.pairs(detector.stage)
+            with timer("free_surface"):
+                st.surface = detector.detect(ctx)
+        with timer("pressure"):
+            info = self.method.pressure.solve(ctx)
+        st.t += dt
+        st.step += 1
+        return info
+
+    def _check(self) -> None:
+        st = self.state
+        bad = ~(np.all(np.isfinite(st.x), axis=1) & np.all(np.isfinite(st.u), axis=1) & np.isfinite(st.p))
+        if np.any(bad):
+            self._fail("non-finite values", np.flatnonzero(bad), "positions, velocities and pressures must be finite")
+        lo, hi = self.scene.domain
+        out = (st.kind == FLUID) & np.any((st.x < lo) | (st.x > hi), axis=1)
+        if np.any(out):
+            self._fail("particles left the domain", np.flatnonzero(out), f"domain {lo.tolist()} to {hi.tolist()} m")
+
+    def _fail(self, guard: str, particles: np.ndarray, limit: str) -> None:
+        raise SimulationError({"guard": guard, "step": self.state.step, "time": self.state.t,
+                               "particles": particles[:10].tolist(), "count": int(particles.size), "limit": limit})
+
+    def time_step(self) -> float:
+        dt = self.dt
+        if self.cfl is not None:
+            umax = float(np.max(np.linalg.norm(self.state.u[self.state.kind == FLUID], axis=1), initial=0.0))
+            if umax > 0:
+                dt = min(dt, self.cfl * self.scene.l0 / umax)
+        return dt
+
+    # ------------------------------------------------------------------ the run
+    def run(self, progress: Callable[[float, float, int], None] | None = None) -> RunResult:
+        st = self.state
+        series: dict[str, list[float]] = {"t": []}
+        samples = [k * self.sample_interval for k in range(int(np.floor(self.end / self.sample_interval + 1e-9)) + 1)]
+        events = sorted(set(samples) | set(self.snapshot_times) | {self.end})
+        snapshots = set(self.snapshot_times)
+        sample_set = set(samples)
+        iters, unconverged, solves = 0, 0, 0
+        start = time.perf_counter()
+        status, diagnosis = "finished", None
+
+        def record(t: float) -> None:
+            if t in sample_set and self.sampler is not None:
+                values = self.sampler(st)
+                series["t"].append(t)
+                for k, v in values.items():
+                    series.setdefault(k, []).append(float(v))
+            if t in snapshots and self.writer is not None:
+                with self.timer("output"):
+                    self.writer(t, st)
+
+        try:
+            record(0.0)
+            for t_event in events:
+                if t_event <= 0.0:
+                    continue
+                while st.t < t_event - 1e-12:
+                    dt = self.time_step()
+                    if st.t + dt >= t_event - 1e-9 * dt:
+                        dt = t_event - st.t
+                    info = self.step(dt)
+                    iters += info.iterations
+                    solves += 1
+                    unconverged += 0 if info.converged else 1
+                    self._check()
+                    if progress is not None:
+                        progress(st.t, self.end, st.step)
+                st.t = t_event
+                record(t_event)
+        except SimulationError as exc:
+            status, diagnosis = "failed", exc.diagnosis
+        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
+            status = "failed"
+            diagnosis = {"guard": "exception", "step": st.step, "time": st.t, "error": f"{type(exc).__name__}: {exc}"}
+        wall = time.perf_counter() - start
+        solver = {"mean_iterations": iters / max(solves, 1), "unconverged_solves": unconverged,
+                  "neighbour_rebuilds": self.search.builds}
+        return RunResult(status, st.step, wall, series, list(self.stages), dict(self.timer.totals), solver,
+                         diagnosis, st)

@@ -1,0 +1,100 @@
+"""Particle arrays and the per-pair data every operator reads.
+
+Particles are of three kinds (Koshizuka & Oka 1996; Koshizuka, Nobe & Oka 1998):
+``FLUID`` particles move; ``WALL`` particles are fixed, take part in the pressure solve and in
+every operator; ``DUMMY`` particles are fixed layers behind the walls that only count in the
+number density, so that wall particles are not mistaken for free-surface ones.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FLUID, WALL, DUMMY = 0, 1, 2
+KIND_NAMES = {FLUID: "fluid", WALL: "wall", DUMMY: "dummy"}
+
+
+@dataclass
+class State:
+    """Everything that describes the particles at one instant (SI units).
+
+    x: positions, (N, d) m; u: velocities, (N, d) m/s; p: pressure, (N,) Pa;
+    mu: dynamic viscosity, (N,) Pa s; kind: FLUID, WALL or DUMMY, (N,) int8;
+    surface: free-surface flags, (N,) bool; t: time, s; step: steps taken.
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    kind: np.ndarray
+    p: np.ndarray = None  # type: ignore[assignment]
+    mu: np.ndarray = None  # type: ignore[assignment]
+    surface: np.ndarray = None  # type: ignore[assignment]
+    t: float = 0.0
+    step: int = 0
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.x = np.ascontiguousarray(self.x, dtype=np.float64)
+        self.u = np.ascontiguousarray(self.u, dtype=np.float64)
+        self.kind = np.ascontiguousarray(self.kind, dtype=np.int8)
+        n, d = self.x.shape
+        if d not in (2, 3):
+            raise ValueError(f"positions must be (N, 2) or (N, 3), got {self.x.shape}")
+        if self.u.shape != self.x.shape or self.kind.shape != (n,):
+            raise ValueError("x, u and kind must describe the same particles")
+        if self.p is None:
+            self.p = np.zeros(n)
+        if self.mu is None:
+            self.mu = np.zeros(n)
+        if self.surface is None:
+            self.surface = np.zeros(n, dtype=bool)
+
+    @property
+    def dim(self) -> int:
+        return self.x.shape[1]
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]
+
+    @property
+    def fluid(self) -> np.ndarray:
+        return self.kind == FLUID
+
+    def copy(self) -> "State":
+        return State(self.x.copy(), self.u.copy(), self.kind.copy(), self.p.copy(), self.mu.copy(),
+                     self.surface.copy(), self.t, self.step, {k: v.copy() for k, v in self.extra.items()})
+
+
+@dataclass
+class Pairs:
+    """The neighbour pairs of one effective radius, in CSR layout, with their kernel weights.
+
+    For particle i the neighbours are ``indices[indptr[i]:indptr[i+1]]`` (j != i, all kinds,
+    |x_j - x_i| < re). Per pair k = (i, j): ``rij[k] = x_j - x_i`` (m; the MPS convention of
+    Koshizuka & Oka, SPH operators use -rij), ``r[k] = |rij|`` (m), ``w[k] = w(r, re)`` and
+    ``dw[k] = dw/dr`` (kernel units / m). ``kind`` is the particle kind array, so an operator can
+    skip dummy neighbours. Computed once per step and radius and shared by every operator.
+    """
+
+    re: float
+    indptr: np.ndarray
+    indices: np.ndarray
+    rij: np.ndarray
+    r: np.ndarray
+    w: np.ndarray
+    dw: np.ndarray
+    kind: np.ndarray
+
+    @property
+    def n_particles(self) -> int:
+        return self.indptr.shape[0] - 1
+
+    @property
+    def n_pairs(self) -> int:
+        return self.indices.shape[0]
+
+    def rows(self) -> np.ndarray:
+        """The i of every pair (expanded CSR row index)."""
+        return np.repeat(np.arange(self.n_particles), np.diff(self.indptr))

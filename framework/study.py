@@ -1,0 +1,420 @@
+"""Study files: a YAML description of one comparison (scene, fluid, methods, resolutions, time).
+
+A study is read with :func:`load_study` (``yaml.safe_load`` only: a study never runs code) and
+validated against pydantic models built from the installed plugins, so the study's JSON schema
+(:func:`study_schema`) and its validation come from the same declarations. Every problem of a file
+is collected into one :class:`~mpsph.errors.StudyError` listing (key path, message) pairs, with
+the nearest valid name for any misspelt key or component name.
+
+A component spec is either a bare name (``kernel: mps``) or a mapping with ``name`` and the
+component's parameters inline (``pressure: {name: mps_ppe, relaxation: 0.2}``).
+"""
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from types import UnionType
+from typing import Annotated, Any, Literal, Optional, Union, get_args, get_origin
+
+import yaml
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainValidator, ValidationError,
+                      ValidationInfo, create_model, field_validator, model_validator)
+from pydantic_core import PydanticCustomError
+
+from .components import Component
+from .errors import StudyError, nearest
+from .params import Params, param
+from .registry import Registry, default_registry
+
+#: The stages whose effective radius a method sets, as a multiple of l0.
+RADIUS_STAGES = ("operators", "free_surface", "pressure")
+#: Default effective radius of each stage, a multiple of l0 (dimensionless).
+DEFAULT_RADII = {"operators": 2.1, "free_surface": 2.1, "pressure": 3.1}
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One validated component choice: its kind, its name and its validated parameters."""
+
+    kind: str
+    name: str
+    params: Params
+
+    def create(self, registry: Registry) -> Component:
+        """A new component instance of this spec from ``registry``."""
+        return registry.get(self.kind, self.name)(self.params)
+
+    def label(self) -> str:
+        """The name with its non-default parameters, e.g. ``mps_ppe(relaxation=0.2)``, or just the name."""
+        changed = self.params.model_dump(exclude_defaults=True)
+        return f"{self.name}({', '.join(f'{k}={v!r}' for k, v in changed.items())})" if changed else self.name
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One method of a study; ``radii`` maps each of :data:`RADIUS_STAGES` to re/l0 (dimensionless)."""
+
+    label: str
+    kernel: ComponentSpec
+    operators: ComponentSpec
+    free_surface: ComponentSpec | None
+    pressure: ComponentSpec
+    radii: dict[str, float]
+
+
+@dataclass(frozen=True)
+class FluidSpec:
+    """The fluid: density (kg/m^3) and its rheology."""
+
+    density: float
+    rheology: ComponentSpec
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    """Time control, all in s: end time, step, optional CFL number (dt <= cfl*l0/u_max, dimensionless),
+    metric sampling interval and the sorted snapshot times."""
+
+    end: float
+    dt: float
+    cfl: float | None
+    samples: float
+    snapshots: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study file; ``path``, ``base_dir`` and ``output`` are absolute, ``raw`` is the parsed YAML."""
+
+    name: str
+    description: str
+    path: Path
+    base_dir: Path
+    output: Path
+    scene: ComponentSpec
+    fluid: FluidSpec
+    methods: dict[str, MethodSpec]
+    resolutions: tuple[float, ...]
+    time: TimeSpec
+    metrics: tuple[ComponentSpec, ...]
+    raw: dict
+
+
+# --- problems -------------------------------------------------------------------------------
+
+_PROBLEMS = "study_problems"  # custom pydantic error type carrying (sub key path, message) pairs
+
+
+def _fail(problems: list[tuple[tuple, str]]) -> PydanticCustomError:
+    return PydanticCustomError(_PROBLEMS, "{count} problem(s)", {"count": len(problems), "problems": problems})
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _key(loc: tuple) -> str:
+    """A pydantic location as a dotted key path: ``methods.mps.radii.pressure``, ``resolutions[1]``."""
+    out = ""
+    for i, part in enumerate(loc):
+        if part == "[key]":
+            continue
+        key_follows = i + 1 < len(loc) and loc[i + 1] == "[key]"
+        out += f"[{part}]" if isinstance(part, int) and not key_follows else (f".{part}" if out else str(part))
+    return out
+
+
+def _strip(t: Any) -> Any:
+    while True:
+        if get_origin(t) is Annotated:
+            t = get_args(t)[0]
+        elif get_origin(t) in (Union, UnionType) and len(args := [a for a in get_args(t) if a is not type(None)]) == 1:
+            t = args[0]
+        else:
+            return t
+
+
+def _model_at(root: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    """The model that validates the value at ``loc`` under ``root``, if there is one."""
+    t: Any = root
+    for part in loc:
+        t = _strip(t)
+        if get_origin(t) in (dict, list, tuple):
+            t = get_args(t)[-1 if get_origin(t) is dict else 0]
+        elif isinstance(t, type) and issubclass(t, BaseModel) and part in t.model_fields:
+            t = t.model_fields[part].annotation
+        else:
+            return None
+    t = _strip(t)
+    return t if get_origin(t) is None and isinstance(t, type) and issubclass(t, BaseModel) else None
+
+
+_EXPECTED = {"float": "a number", "int": "an integer", "string": "a string", "bool": "true or false",
+             "dict": "a mapping", "model": "a mapping", "model_attributes": "a mapping", "list": "a list",
+             "tuple": "a list", "iterable": "a list", "finite_number": "a finite number"}
+_BOUNDS = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
+           "less_than": ("<", "lt"), "less_than_equal": ("<=", "le")}
+
+
+def _message(err: dict, root: type[BaseModel]) -> str:
+    kind, loc, ctx, got = err["type"], err["loc"], err.get("ctx", {}), _show(err.get("input"))
+    parent = _model_at(root, loc[:-1]) if loc else None
+    if kind == "missing":
+        field = parent.model_fields.get(loc[-1]) if parent else None
+        extra = field.json_schema_extra if field and isinstance(field.json_schema_extra, dict) else {}
+        what = f": {field.description}" if field and field.description else ""
+        return f"required key '{loc[-1]}' is missing{what}" + (f" ({extra['unit']})" if "unit" in extra else "")
+    if kind == "extra_forbidden":
+        return f"unknown key '{loc[-1]}'; {nearest(str(loc[-1]), parent.model_fields if parent else ())}"
+    if kind in _BOUNDS:
+        op, bound = _BOUNDS[kind]
+        return f"must be {op} {ctx[bound]}, got {got}"
+    if kind == "too_short":
+        return "must not be empty" if ctx.get("min_length") == 1 else f"needs at least {ctx['min_length']} entries"
+    if kind == "literal_error":
+        return f"expected {ctx['expected']}, got {got}"
+    base = kind.removesuffix("_type").removesuffix("_parsing").removesuffix("_from_float")
+    if base in _EXPECTED:
+        return f"expected {_EXPECTED[base]}, got {got}"
+    return err["msg"].removeprefix("Value error, ")
+
+
+def _problems(exc: ValidationError, root: type[BaseModel]) -> list[tuple[tuple, str]]:
+    out = []
+    for err in exc.errors(include_url=False):
+        if err["type"] == _PROBLEMS:
+            out += [(err["loc"] + sub, msg) for sub, msg in err["ctx"]["problems"]]
+        else:
+            out.append((err["loc"], _message(err, root)))
+    return out
+
+
+# --- components -----------------------------------------------------------------------------
+
+def _valid(names: list[str]) -> str:
+    return f"valid: {', '.join(names)}" if names else "no plugin provides one"
+
+
+def _component(registry: Registry, kind: str, value: Any) -> tuple[ComponentSpec | None, list]:
+    """A component spec from a bare name or a mapping with ``name``, or the problems found."""
+    names = registry.names(kind)
+    if isinstance(value, str):
+        name, values, name_loc = value, {}, ()
+    elif isinstance(value, dict):
+        if "name" not in value:
+            return None, [((), f"a {kind} mapping needs a 'name' ({_valid(names)})")]
+        values = {k: v for k, v in value.items() if k != "name"}
+        name, name_loc = value["name"], ("name",)
+    else:
+        return None, [((), f"expected a {kind} name or a mapping with 'name' and its parameters, "
+                            f"got {_show(value)} ({_valid(names)})")]
+    if not isinstance(name, str):
+        return None, [(name_loc, f"expected a {kind} name, got {_show(name)} ({_valid(names)})")]
+    if name not in names:
+        return None, [(name_loc, f"unknown {kind} '{name}'; {nearest(name, names)}")]
+    model = registry.get(kind, name).Params
+    try:
+        return ComponentSpec(kind, name, model.model_validate(values)), []
+    except ValidationError as exc:
+        return None, _problems(exc, model)
+    except Exception as exc:  # a plugin's own validator failing in an unexpected way
+        return None, [((), f"invalid parameters for {kind} '{name}': {exc}")]
+
+
+def _component_schema(registry: Registry, kind: str) -> Any:
+    """The type a component spec of ``kind`` has in the JSON schema: a name, or a union on ``name``."""
+    classes = registry.components(kind)
+    if not classes:
+        return str
+    models = [create_model(f"{kind}_{name}", __base__=cls.Params, __doc__=(cls.__doc__ or "").strip() or None,
+                           name=(Literal[name], Field(description=f"the {kind} to use")))
+              for name, cls in sorted(classes.items())]
+    specs = models[0] if len(models) == 1 else Annotated[Union[tuple(models)], Field(discriminator="name")]
+    return Union[Literal[tuple(sorted(classes))], specs]
+
+
+def _component_field(registry: Registry, kind: str, optional: bool = False) -> Any:
+    def validate(value: Any) -> ComponentSpec | None:
+        if value is None and optional:
+            return None
+        spec, problems = _component(registry, kind, value)
+        if problems:
+            raise _fail(problems)
+        return spec
+
+    schema = _component_schema(registry, kind)
+    return Annotated[Any, PlainValidator(validate, json_schema_input_type=Optional[schema] if optional else schema)]
+
+
+# --- the study model ------------------------------------------------------------------------
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _check_label(value: str) -> str:
+    if not value or not all(c.isascii() and (c.isalnum() or c in "_-") for c in value):
+        raise PydanticCustomError("label", f"{value!r} must be letters, digits, '_' or '-' (it names a folder)")
+    return value
+
+
+_Label = Annotated[str, AfterValidator(_check_label)]
+
+#: The ``radii`` of a method as read: re/l0 per stage (dimensionless), defaults from :data:`DEFAULT_RADII`.
+Radii = create_model(
+    "Radii", __base__=_Strict, __doc__="Effective radius re of each stage as a multiple of l0.",
+    **{stage: (float, param(DEFAULT_RADII[stage], unit="1", description=f"re/l0 of the {stage} stage", gt=0))
+       for stage in RADIUS_STAGES})
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool):
+        return None
+    try:
+        number = float(value) if isinstance(value, (int, float, str)) else None
+    except ValueError:
+        return None
+    return number if number is not None and math.isfinite(number) else None
+
+
+def _snapshots(value: Any, info: ValidationInfo) -> tuple[float, ...] | None:
+    """Snapshot times (s) from a list of times or an interval (s); each must lie in [0, end]."""
+    end = info.data.get("end")
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)):
+        interval = _number(value)
+        if interval is None or interval <= 0:
+            raise _fail([((), f"expected a list of times in s or an interval in s (> 0), got {_show(value)}")])
+        return tuple(k * interval for k in range(int(end / interval + 1e-9) + 1)) if end else ()
+    problems, times = [], []
+    for i, item in enumerate(value):
+        t = _number(item)
+        if t is None:
+            problems.append(((i,), f"expected a time in s, got {_show(item)}"))
+        elif end is not None and not 0 <= t <= end:
+            problems.append(((i,), f"must lie in [0, end] = [0, {end}] s, got {t}"))
+        times.append(t)
+    if problems:
+        raise _fail(problems)
+    return tuple(sorted(set(times)))
+
+
+class Time(_Strict):
+    """The ``time`` section of a study file as read (all times in s); :class:`TimeSpec` is the result."""
+
+    end: float = param(..., unit="s", description="end time of the run", gt=0)
+    dt: float = param(..., unit="s", description="time step (the largest one when cfl is set)", gt=0)
+    cfl: float | None = param(None, unit="1", description="if set, dt is capped at cfl*l0/u_max", gt=0, le=1)
+    samples: float | None = param(None, unit="s", description="metric sampling interval (default end/100)", gt=0)
+    snapshots: Annotated[Any, PlainValidator(_snapshots, json_schema_input_type=list[float] | float | None)] = param(
+        None, unit="s", description="times of particle output, or their interval (default: 11 from 0 to end)")
+
+    @model_validator(mode="after")
+    def _within_end(self) -> "Time":
+        problems = [((key,), f"must be <= end = {self.end} s, got {getattr(self, key)}")
+                    for key in ("dt", "samples") if (getattr(self, key) or 0) > self.end]
+        if problems:
+            raise _fail(problems)
+        return self
+
+
+def _study_model(registry: Registry) -> type[BaseModel]:
+    """The pydantic model of a study file with the components of ``registry``."""
+    def component(kind: str, optional: bool = False) -> Any:
+        return _component_field(registry, kind, optional)
+
+    class Method(_Strict):
+        kernel: component("kernel") = Field(description="weight function")
+        operators: component("operators") = Field(description="discrete differential operators")
+        free_surface: component("free_surface", optional=True) = Field(None, description="free-surface detection")
+        pressure: component("pressure") = Field(description="pressure equation and correction")
+        radii: Radii = Field(default_factory=Radii, description="re/l0 per stage; missing stages take the default")
+
+    class Fluid(_Strict):
+        density: float = param(..., unit="kg/m^3", description="fluid density", gt=0)
+        rheology: component("rheology") = Field(description="constitutive law")
+
+    class StudyFile(_Strict):
+        """An mpsph study: one scene, one fluid, several methods at several resolutions."""
+
+        model_config = ConfigDict(extra="forbid", title="mpsph study")
+
+        name: _Label = Field(description="study name (names the default output folder)")
+        description: str = Field("", description="free text")
+        output: str | None = Field(None, min_length=1,
+                                   description="output folder relative to the study file (default results/<name>)")
+        scene: component("scene") = Field(description="the case to simulate")
+        fluid: Fluid = Field(description="the fluid and its constitutive law")
+        methods: dict[_Label, Method] = Field(min_length=1, description="method label -> method")
+        resolutions: list[Annotated[float, Field(gt=0)]] = param(
+            ..., unit="m", description="initial particle spacings l0", min_length=1)
+        time: Time = Field(description="time control")
+        metrics: list[component("metric")] = Field(default_factory=list, description="quantities to sample")
+
+        @field_validator("resolutions")
+        @classmethod
+        def _distinct(cls, values: list[float]) -> list[float]:
+            repeated = [((i,), f"{v} is listed twice") for i, v in enumerate(values) if v in values[:i]]
+            if repeated:
+                raise _fail(repeated)
+            return values
+
+    return StudyFile
+
+
+# --- public API -----------------------------------------------------------------------------
+
+def load_study(path: str | Path, registry: Registry | None = None) -> Study:
+    """Read and validate a YAML study file; ``registry`` defaults to the installed plugins.
+
+    Raises :class:`~mpsph.errors.StudyError` listing every problem of the file.
+    """
+    file, path = str(path), Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StudyError(file, [("", f"file not found (looked for {path.absolute()})")]) from None
+    except IsADirectoryError:
+        raise StudyError(file, [("", "is a folder; expected a YAML study file")]) from None
+    except (OSError, UnicodeError) as exc:
+        raise StudyError(file, [("", f"cannot read the file: {exc}")]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise StudyError(file, [("", f"invalid YAML{where}: {problem}")]) from None
+    return parse_study(data, file=file, base_dir=path.absolute().parent,
+                       registry=registry if registry is not None else default_registry())
+
+
+def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) -> Study:
+    """Validate parsed study data; ``file`` names it in errors, relative paths are taken from ``base_dir``."""
+    model = _study_model(registry)
+    if not isinstance(data, dict):
+        got = "an empty file" if data is None else f"{type(data).__name__} {_show(data)}"
+        raise StudyError(file, [("", f"expected a mapping with keys {', '.join(model.model_fields)} "
+                                     f"at the top level, got {got}")])
+    try:
+        m = model.model_validate(data)
+    except ValidationError as exc:
+        raise StudyError(file, [(_key(loc), msg) for loc, msg in _problems(exc, model)]) from None
+    base_dir = Path(base_dir).absolute()
+    t = m.time
+    time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
+                    t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)))
+    methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump())
+               for label, x in m.methods.items()}
+    return Study(name=m.name, description=m.description, path=base_dir / Path(file).name, base_dir=base_dir,
+                 output=Path(os.path.normpath(base_dir / (m.output or f"results/{m.name}"))), scene=m.scene,
+                 fluid=FluidSpec(m.fluid.density, m.fluid.rheology), methods=methods,
+                 resolutions=tuple(m.resolutions), time=time, metrics=tuple(m.metrics), raw=data)
+
+
+def study_schema(registry: Registry) -> dict:
+    """The JSON Schema (draft 2020-12) of a study file, with the parameters of ``registry``'s plugins."""
+    return {"$schema": SCHEMA_DIALECT, **_study_model(registry).model_json_schema()}

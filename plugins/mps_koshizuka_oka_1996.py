@@ -1,0 +1,445 @@
+"""Classic MPS: Koshizuka & Oka 1996 (Nucl. Sci. Eng. 123), with Koshizuka, Nobe & Oka 1998.
+
+Weight (eq. 4 of Xiang & Chen 2012): w(r) = re/r - 1 for 0 < r < re, 0 beyond (dimensionless).
+
+Operators on the pairs of one radius re (r_ij = r_j - r_i, d the dimension, n0 and lambda of the
+initial square/cubic lattice for that re, :mod:`mpsph.lattice`):
+- number density     n_i = sum_{j != i} w_ij
+- gradient           <grad phi>_i = (d/n0) sum_j (phi_j - phi_i) r_ij w_ij / |r_ij|^2
+- pressure gradient  the same with phi_i replaced by min(phi_i, phi_j over the neighbours) (1998),
+                     which keeps every pair force repulsive
+- divergence         <div u>_i = (d/n0) sum_j (u_j - u_i) . r_ij w_ij / |r_ij|^2
+- Laplacian          <lap phi>_i = (2d/(lambda n0)) sum_j (phi_j - phi_i) w_ij
+- viscous term       (1/rho) (2d/(lambda n0)) sum_j mu_ij (u_j - u_i) w_ij, mu_ij the arithmetic or
+                     harmonic mean of mu_i and mu_j ("traditional MPS" for a variable viscosity)
+Dummy particles count in the number density only; every other sum skips them.
+
+Pressure Poisson equation (projection; the 2014 Koshizuka-lab textbook code for its structure):
+    <lap p>_i - (rho c / dt^2) p_i = -gamma (rho/dt^2) (n*_i - n0)/n0                (number_density)
+    <lap p>_i - (rho c / dt^2) p_i = (rho/dt) <div u*>_i - gamma (rho/dt^2) (n*_i - n0)/n0   (mixed)
+the second being the mixed source of Tanaka & Masunaga 2010 (J. Comput. Phys. 229), c the
+compressibility (1/Pa) of Ikeda et al. 2001 and gamma the relaxation. p = 0 on free-surface
+particles (Dirichlet); fluid and wall particles are unknowns. The matrix is symmetric positive
+definite and solved by CG with an AMG preconditioner, warm-started from the last pressure.
+Correction: u^{n+1} = u* - dt (1/rho) <grad p>, r^{n+1} = r* + dt (u^{n+1} - u*).
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+import numba as nb
+import numpy as np
+import scipy.sparse as sp
+
+import mpsph
+from mpsph.lattice import lattice_constants
+from mpsph.linalg import SPDSolver
+
+DUMMY, FLUID = mpsph.DUMMY, mpsph.FLUID
+
+
+@nb.njit(cache=True)
+def _mps_weight(r, re):
+    w = np.zeros_like(r)
+    for k in range(r.size):
+        if 0.0 < r[k] < re:
+            w[k] = re / r[k] - 1.0
+    return w
+
+
+@nb.njit(cache=True)
+def _mps_weight_derivative(r, re):
+    dw = np.zeros_like(r)
+    for k in range(r.size):
+        if 0.0 < r[k] < re:
+            dw[k] = -re / (r[k] * r[k])
+    return dw
+
+
+class MPSWeight(mpsph.Kernel):
+    """The MPS weight w(r) = re/r - 1 (Koshizuka & Oka 1996), dimensionless, singular at r = 0."""
+
+    name = "mps"
+
+    def weight(self, r, re, dim):
+        return _mps_weight(np.asarray(r, dtype=np.float64), float(re))
+
+    def derivative(self, r, re, dim):
+        return _mps_weight_derivative(np.asarray(r, dtype=np.float64), float(re))
+
+
+# ----------------------------------------------------------------------------- operator kernels
+
+@nb.njit(cache=True, parallel=True)
+def _number_density(indptr, w):
+    n = indptr.shape[0] - 1
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += w[k]
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_scalar(indptr, indices, rij, r, w, kind, phi, coef, use_min):
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros((n, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        base = phi[i]
+        if use_min:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] != 2 and phi[j] < base:
+                    base = phi[j]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            f = (phi[j] - base) * w[k] / (r[k] * r[k])
+            for a in range(d):
+                out[i, a] += f * rij[k, a]
+        for a in range(d):
+            out[i, a] *= coef
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_vector(indptr, indices, rij, r, w, kind, u, coef):
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    m = u.shape[1]
+    out = np.zeros((n, d, m))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            f = w[k] / (r[k] * r[k])
+            for a in range(d):
+                for b in range(m):
+                    out[i, a, b] += coef * f * rij[k, a] * (u[j, b] - u[i, b])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _divergence(indptr, indices, rij, r, w, kind, u, coef):
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            dot = 0.0
+            for a in range(d):
+                dot += (u[j, a] - u[i, a]) * rij[k, a]
+            s += dot * w[k] / (r[k] * r[k])
+        out[i] = coef * s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _laplacian(indptr, indices, w, kind, phi, coef):
+    n, m = indptr.shape[0] - 1, phi.shape[1]
+    out = np.zeros((n, m))
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            for b in range(m):
+                out[i, b] += coef * w[k] * (phi[j, b] - phi[i, b])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _viscous(indptr, indices, w, kind, u, mu, coef, harmonic):
+    n, d = u.shape
+    out = np.zeros((n, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            if harmonic:
+                s = mu[i] + mu[j]
+                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
+            else:
+                mij = 0.5 * (mu[i] + mu[j])
+            f = coef * mij * w[k]
+            for a in range(d):
+                out[i, a] += f * (u[j, a] - u[i, a])
+    return out
+
+
+@nb.njit(cache=True)
+def _skip_dummy(indices, kind, c):
+    out = c.copy()
+    for k in range(indices.size):
+        if kind[indices[k]] == 2:
+            out[k] = 0.0
+    return out
+
+
+class MPSOperators(mpsph.OperatorSet):
+    """The operator set of classic MPS (Koshizuka & Oka 1996; Koshizuka, Nobe & Oka 1998)."""
+
+    name = "mps"
+
+    class Params(mpsph.Params):
+        viscosity_mean: Literal["arithmetic", "harmonic"] = mpsph.param(
+            "arithmetic", unit="1", description="pairwise mean mu_ij of the viscous Laplacian")
+        gradient_correction: Literal["minimum", "none"] = mpsph.param(
+            "minimum", unit="1", description="pressure gradient relative to the neighbourhood minimum (1998) or to p_i")
+
+    def prepare(self, kernel, l0, dim):
+        super().prepare(kernel, l0, dim)
+        self._constants: dict[float, tuple[float, float]] = {}
+
+    def constants(self, re: float) -> tuple[float, float]:
+        """(n0, lambda) of the initial lattice for radius re; lambda in m^2."""
+        c = self._constants.get(re)
+        if c is None:
+            c = lattice_constants(lambda r: self.kernel.weight(r, re, self.dim), self.l0, re, self.dim)
+            self._constants[re] = c
+        return c
+
+    def number_density(self, pairs):
+        return _number_density(pairs.indptr, pairs.w)
+
+    def reference_density(self, re):
+        return self.constants(re)[0]
+
+    def _laplacian_coef(self, re):
+        n0, lam = self.constants(re)
+        return 2.0 * self.dim / (lam * n0)
+
+    def gradient(self, pairs, phi):
+        n0 = self.constants(pairs.re)[0]
+        phi = np.asarray(phi, dtype=np.float64)
+        args = (pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind)
+        if phi.ndim == 1:
+            return _gradient_scalar(*args, phi, self.dim / n0, False)
+        return _gradient_vector(*args, np.ascontiguousarray(phi), self.dim / n0)
+
+    def divergence(self, pairs, u):
+        n0 = self.constants(pairs.re)[0]
+        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
+                           np.ascontiguousarray(u, dtype=np.float64), self.dim / n0)
+
+    def laplacian(self, pairs, phi):
+        phi = np.asarray(phi, dtype=np.float64)
+        out = _laplacian(pairs.indptr, pairs.indices, pairs.w, pairs.kind,
+                         np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), self._laplacian_coef(pairs.re))
+        return out.reshape(phi.shape)
+
+    def laplacian_coefficients(self, pairs):
+        return _skip_dummy(pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
+
+    def pressure_gradient(self, pairs, p, rho):
+        n0 = self.constants(pairs.re)[0]
+        use_min = self.params.gradient_correction == "minimum"
+        return _gradient_scalar(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
+                                np.asarray(p, dtype=np.float64), self.dim / (n0 * rho), use_min)
+
+    def viscous_acceleration(self, pairs, u, mu, rho):
+        return _viscous(pairs.indptr, pairs.indices, pairs.w, pairs.kind, u, mu,
+                        self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
+
+    def explicit_viscous_limit(self, re, nu_max):
+        """Forward-Euler bound dt <= 2 / (nu_max * max eigenvalue of the MPS Laplacian).
+
+        The largest eigenvalue on a lattice is that of the checkerboard mode,
+        (2d/(lambda n0)) * sum_j w_ij (1 - cos(pi (k_x + k_y)))  = (2d/(lambda n0)) * 2 * sum over
+        neighbours at odd lattice distance of w_ij (../shared/REFERENCE.md section 7: 1.00 l0^2/nu
+        for re = 3.1 l0, 0.51 for 2.1, 1.68 for 4.1).
+        """
+        if nu_max <= 0:
+            return np.inf
+        from mpsph.lattice import lattice_offsets
+
+        off = lattice_offsets(self.l0, re, self.dim)
+        parity = np.rint(off.sum(axis=1) / self.l0).astype(int) % 2
+        w = self.kernel.weight(np.linalg.norm(off, axis=1), re, self.dim)
+        eig = self._laplacian_coef(re) * 2.0 * np.sum(w[parity == 1])
+        return 2.0 / (nu_max * eig)
+
+
+# ----------------------------------------------------------------------------- pressure solve
+
+@nb.njit(cache=True)
+def _assemble(indptr, indices, coef, row_of, dirichlet, diag_extra):
+    """CSR of A = -(lap) + diag_extra I on the rows ``row_of[i] >= 0``.
+
+    A_ii = sum_j c_ij + diag_extra and A_ij = -c_ij between unknown rows; a Dirichlet row
+    (p_i = 0) is the identity row and its column is dropped from the other rows, so A stays
+    symmetric and keeps one size for the whole run.
+    """
+    n = indptr.shape[0] - 1
+    m = 0
+    for i in range(n):
+        if row_of[i] >= 0:
+            m += 1
+    rowptr = np.zeros(m + 1, dtype=np.int64)
+    for i in range(n):
+        row = row_of[i]
+        if row < 0:
+            continue
+        cnt = 1
+        if not dirichlet[i]:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if coef[k] != 0.0 and row_of[j] >= 0 and not dirichlet[j]:
+                    cnt += 1
+        rowptr[row + 1] = cnt
+    for r in range(m):
+        rowptr[r + 1] += rowptr[r]
+    cols = np.empty(rowptr[m], dtype=np.int64)
+    vals = np.empty(rowptr[m])
+    for i in range(n):
+        row = row_of[i]
+        if row < 0:
+            continue
+        cols[rowptr[row]] = row
+        if dirichlet[i]:
+            vals[rowptr[row]] = 1.0
+            continue
+        pos = rowptr[row] + 1
+        diag = diag_extra
+        for k in range(indptr[i], indptr[i + 1]):
+            c = coef[k]
+            if c == 0.0:
+                continue
+            diag += c
+            j = indices[k]
+            if row_of[j] >= 0 and not dirichlet[j]:
+                cols[pos] = row_of[j]
+                vals[pos] = -c
+                pos += 1
+        vals[rowptr[row]] = diag
+    return rowptr, cols, vals
+
+
+@nb.njit(cache=True)
+def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
+    """Velocities after pairwise inelastic collisions of approaching particles closer than distance."""
+    n, d = u.shape
+    out = u.copy()
+    for i in range(n):
+        if kind[i] != 0:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or r[k] >= distance or r[k] == 0.0:
+                continue
+            approach = 0.0
+            for a in range(d):
+                approach += (u[i, a] - u[j, a]) * rij[k, a] / r[k]
+            if approach > 0.0:
+                # equal masses: each partner of a fluid pair takes half the impulse; walls are immovable
+                share = 0.5 if kind[j] == 0 else 1.0
+                for a in range(d):
+                    out[i, a] -= share * (1.0 + restitution) * approach * rij[k, a] / r[k]
+    return out
+
+
+class MPSPressurePoisson(mpsph.PressureSolver):
+    """The semi-implicit MPS pressure Poisson equation and correction (module docstring for the equations)."""
+
+    name = "mps_ppe"
+    stages = ("pressure", "operators", "free_surface")
+
+    class Params(mpsph.Params):
+        source: Literal["number_density", "mixed"] = mpsph.param(
+            "mixed", unit="1", description="PPE source: number-density deviation (Koshizuka & Oka 1996) or "
+            "the mixed divergence + density source of Tanaka & Masunaga 2010")
+        relaxation: float = mpsph.param(
+            0.01, unit="1", ge=0.0, le=1.0, description="gamma, the weight of the number-density deviation in the source")
+        source_radius: Literal["free_surface", "pressure"] = mpsph.param(
+            "free_surface", unit="1", description="stage whose radius gives n* in the source (the Laplacian uses 'pressure')")
+        compressibility: float = mpsph.param(
+            4.5e-10, unit="1/Pa", ge=0.0, description="c in -(rho c/dt^2) p on the diagonal (Ikeda et al. 2001; water 4.5e-10)")
+        clip_negative: bool = mpsph.param(True, unit="1", description="set negative pressures to 0 after the solve")
+        rtol: float = mpsph.param(1e-8, unit="1", gt=0.0, lt=1.0, description="relative residual of the CG solve")
+        max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
+        preconditioner: Literal["amg", "jacobi", "none"] = mpsph.param(
+            "amg", unit="1", description="CG preconditioner: smoothed-aggregation AMG (pyamg), Jacobi or none")
+        collision: bool = mpsph.param(True, unit="1", description="inelastic collision of particles closer than collision_distance")
+        collision_distance: float = mpsph.param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
+        restitution: float = mpsph.param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")
+
+    def __init__(self, params=None, **values):
+        super().__init__(params, **values)
+        if not self.params.collision:
+            self.stages = ("pressure", "operators", self.params.source_radius)
+        self._solver = SPDSolver(self.params.preconditioner, rtol=self.params.rtol, maxiter=self.params.max_iterations)
+
+    def solve(self, ctx):
+        prm, st, ops = self.params, ctx.state, ctx.operators
+        rho, dt = ctx.rho, ctx.dt
+        if prm.collision:
+            pairs = ctx.pairs("operators")
+            u_new = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u,
+                             prm.collision_distance * ctx.l0, prm.restitution)
+            st.x += dt * (u_new - st.u)
+            st.u = u_new
+            ctx.moved()
+        src_pairs = ctx.pairs(prm.source_radius)
+        n_star = ops.number_density(src_pairs)
+        n0 = ops.reference_density(src_pairs.re)
+        b = -prm.relaxation * rho / dt**2 * (n_star - n0) / n0
+        lap_pairs = ctx.pairs("pressure")
+        if prm.source == "mixed":
+            b += rho / dt * ops.divergence(lap_pairs, st.u)
+        rows = st.kind != DUMMY
+        row_of = np.full(st.n, -1, dtype=np.int64)
+        row_of[rows] = np.arange(int(rows.sum()))
+        coef = ops.laplacian_coefficients(lap_pairs)
+        with ctx.timer("pressure_assembly"):
+            rowptr, cols, vals = _assemble(lap_pairs.indptr, lap_pairs.indices, coef, row_of, st.surface,
+                                           rho * prm.compressibility / dt**2)
+            m = rowptr.shape[0] - 1
+            A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
+            A.sort_indices()
+            rhs = np.where(st.surface, 0.0, -b)[rows]  # A p = -b: A is the negated Laplacian
+        with ctx.timer("pressure_solve"):
+            res = self._solver.solve(A, rhs)
+        p = np.zeros(st.n)
+        p[rows] = res.x
+        if prm.clip_negative:
+            np.maximum(p, 0.0, out=p)
+        st.p = p
+        acc = ops.pressure_gradient(ctx.pairs("operators"), p, rho)
+        du = -dt * acc
+        du[st.kind != FLUID] = 0.0
+        st.u += du
+        st.x += dt * du
+        ctx.moved()
+        return mpsph.SolveInfo(res.iterations, res.residual, int(m - st.surface[rows].sum()), res.converged)
+
+
+@mpsph.hookimpl
+def mpsph_kernels():
+    return [MPSWeight]
+
+
+@mpsph.hookimpl
+def mpsph_operator_sets():
+    return [MPSOperators]
+
+
+@mpsph.hookimpl
+def mpsph_pressure_solvers():
+    return [MPSPressurePoisson]

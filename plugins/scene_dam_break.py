@@ -1,0 +1,62 @@
+"""A parameterised dam break: a fluid column at rest against a left wall, released at t = 0.
+
+Used for the collapse of Martin & Moyce 1952 (Phil. Trans. R. Soc. A 244: column width a, height 2a;
+the defaults are their a = 2.25 in = 0.05715 m) and of Koshizuka & Oka 1996 (L = 0.146 m, 2L high).
+The column fills x in [0, a], y in [0, H]; the floor runs from the left wall to ``tank_length``.
+Walls are ``wall_layers`` layers of particles, the inner ``pressure_wall_layers`` of them WALL
+particles and the rest DUMMY. An optional gate of wall particles at x = a rises at ``gate_speed``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import mpsph
+from mpsph.scene import container, lattice
+
+
+class DamBreak(mpsph.Scene):
+    """A 2D column of fluid on a floor, against a left wall (optional right wall and gate)."""
+
+    name = "dam_break"
+
+    class Params(mpsph.Params):
+        column_width: float = mpsph.param(0.05715, unit="m", gt=0, description="width a of the fluid column")
+        column_height: float = mpsph.param(0.1143, unit="m", gt=0, description="height H of the fluid column")
+        tank_length: float = mpsph.param(0.4572, unit="m", gt=0, description="floor length from the left wall")
+        wall_height: float | None = mpsph.param(None, unit="m", description="height of the side walls (default 1.25 H)")
+        left_wall: bool = mpsph.param(True, unit="1", description="a wall behind the column at x = 0")
+        right_wall: bool = mpsph.param(False, unit="1", description="a wall at x = tank_length (else the floor ends there)")
+        wall_layers: int = mpsph.param(4, unit="1", ge=1, description="layers of wall particles (WALL and DUMMY)")
+        pressure_wall_layers: int = mpsph.param(2, unit="1", ge=1, description="inner layers whose pressure is solved (WALL)")
+        gate_speed: float | None = mpsph.param(None, unit="m/s", gt=0, description="if set, a gate at x = a lifts at this speed")
+        gravity: float = mpsph.param(9.81, unit="m/s^2", ge=0, description="gravitational acceleration, pointing in -y")
+
+    def build(self, spacing):
+        prm = self.params
+        a, H, L = prm.column_width, prm.column_height, prm.tank_length
+        wall_h = prm.wall_height if prm.wall_height is not None else 1.25 * H
+        opened = set()
+        if not prm.left_wall:
+            opened.add((0, -1))
+        if not prm.right_wall:
+            opened.add((0, +1))
+        xw, kw = container([0.0, 0.0], [L, wall_h], spacing, prm.wall_layers, prm.pressure_wall_layers, opened)
+        xf = lattice([0.0, 0.0], [a, H], spacing)
+        parts_x, parts_k = [xf, xw], [np.full(len(xf), mpsph.FLUID), kw]
+        u = [np.zeros_like(xf), np.zeros_like(xw)]
+        if prm.gate_speed is not None:
+            xg = lattice([a, 0.0], [a + prm.wall_layers * spacing, 1.1 * H], spacing)
+            depth = np.floor((xg[:, 0] - a) / spacing + 1e-9)
+            parts_x.append(xg)
+            parts_k.append(np.where(depth < prm.pressure_wall_layers, mpsph.WALL, mpsph.DUMMY))
+            u.append(np.tile([0.0, prm.gate_speed], (len(xg), 1)))
+        margin = prm.wall_layers * spacing
+        domain = (np.array([-margin - 0.5 * L, -margin - H]), np.array([L + margin + 0.5 * L, 4 * H]))
+        return mpsph.SceneData(np.vstack(parts_x), np.concatenate(parts_k), spacing, [0.0, -prm.gravity],
+                               domain, free_surface=True, u=np.vstack(u),
+                               lengths={"column_width": a, "column_height": H})
+
+
+@mpsph.hookimpl
+def mpsph_scenes():
+    return [DamBreak]

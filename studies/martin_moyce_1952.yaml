@@ -1,0 +1,39 @@
+# Collapse of a water column (Martin & Moyce 1952, Phil. Trans. R. Soc. A 244, 312-324), the
+# classic validation of MPS (Koshizuka & Oka 1996). Column width a = 2.25 in = 0.05715 m, height
+# 2a (n^2 = 2), against a left wall; front position Z = z/a against T = t sqrt(2 g/a) compared
+# with the data of their figure 3 up to T = 3.5 (t = 0.19 s). Run: mpsph run studies/martin_moyce_1952.yaml
+name: martin_moyce_1952
+description: >
+  Classic MPS on the collapse of a water column of width a and height 2a, at a/l0 = 20, 40 and 60,
+  against the surge-front data of Martin & Moyce 1952 (raw, and after one fitted time shift that
+  accounts for the gate's lifting time in the experiment).
+scene:
+  name: dam_break
+  column_width: 0.05715      # m, a = 2.25 in
+  column_height: 0.1143      # m, 2a
+  tank_length: 0.4572        # m, 8a: the front stays on the floor until T > 3.5
+  wall_layers: 4             # 2 WALL (pressure solved) + 2 DUMMY layers
+  pressure_wall_layers: 2
+  gravity: 9.81              # m/s^2
+fluid:
+  density: 1000.0            # kg/m^3, water
+  rheology: {name: newtonian, viscosity: 1.0e-3}   # Pa s
+methods:
+  classic_mps:
+    kernel: mps
+    operators: mps
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}   # multiples of l0
+resolutions: [0.0028575, 0.00142875, 0.0009525]   # l0 in m: a/l0 = 20, 40, 60
+time:
+  end: 0.2          # s (T = 3.7)
+  dt: 1.0e-4        # s
+  cfl: 0.2          # dt <= 0.2 l0 / u_max
+  samples: 0.0025   # s between front samples
+  snapshots: [0.0, 0.05, 0.1, 0.15, 0.2]   # s, particle output for ParaView
+metrics:
+  - name: front_position
+    reference: data/martin_moyce_1952.csv
+    length: column_width
+    max_time: 3.5
