@@ -7,8 +7,6 @@ from __future__ import annotations
 import numpy as np
 
 import mpsph
-import os
-WALLF = float(os.environ.get("WALLF", "1.2"))
 from mpsph.scene import container, lattice
 
 
@@ -33,7 +31,7 @@ class HydrostaticTank(mpsph.Scene):
         else:
             lo, hi = [0.0, 0.0, 0.0], [prm.width, prm.depth, prm.height]
         wall_top = list(hi)
-        wall_top[-1] = WALLF * prm.height
+        wall_top[-1] = 1.2 * prm.height
         xw, kw = container(lo, wall_top, spacing, prm.wall_layers, prm.pressure_wall_layers)
         xf = lattice(lo, hi, spacing)
         g = np.zeros(prm.dim)
