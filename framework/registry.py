@@ -115,6 +115,8 @@ class Registry:
         dists = _entry_point_distributions()
         out = []
         for name, plugin in self._pm.list_name_plugin():
+            if plugin is None:  # a blocked name
+                continue
             module = getattr(plugin, "__name__", type(plugin).__name__)
             dist = dists.get(name)
             comps = tuple((k, n) for (k, n), o in sorted(self._origin.items()) if o == name)

@@ -108,6 +108,46 @@ def _gradient_scalar(indptr, indices, rij, r, w, kind, phi, coef, use_min):
 
 
 @nb.njit(cache=True, parallel=True)
+def _gradient_corrected(indptr, indices, rij, r, w, kind, phi, coef, use_min, rho):
+    """Gradient with the corrective matrix C_i = [sum_j w_ij r_ij (x) r_ij / |r_ij|^2]^-1 (exact for linear fields)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros((n, d))
+    M = np.zeros((n, d, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        base = phi[i]
+        if use_min:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] != 2 and phi[j] < base:
+                    base = phi[j]
+        v = np.zeros(d)
+        m = np.zeros((d, d))
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            f = w[k] / (r[k] * r[k])
+            for a in range(d):
+                v[a] += (phi[j] - base) * f * rij[k, a]
+                for b in range(d):
+                    m[a, b] += f * rij[k, a] * rij[k, b]
+        tr = 0.0
+        for a in range(d):
+            tr += m[a, a]
+        det = np.linalg.det(m) if tr > 0.0 else 0.0
+        if tr > 0.0 and det > 0.05 * (tr / d) ** d:
+            g = np.linalg.solve(m, v)
+            for a in range(d):
+                out[i, a] = g[a] / rho
+        else:
+            for a in range(d):
+                out[i, a] = coef * v[a] / rho
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
 def _gradient_vector(indptr, indices, rij, r, w, kind, u, coef):
     n, d = indptr.shape[0] - 1, rij.shape[1]
     m = u.shape[1]
@@ -203,6 +243,8 @@ class MPSOperators(mpsph.OperatorSet):
             "arithmetic", unit="1", description="pairwise mean mu_ij of the viscous Laplacian")
         gradient_correction: Literal["minimum", "none"] = mpsph.param(
             "minimum", unit="1", description="pressure gradient relative to the neighbourhood minimum (1998) or to p_i")
+        corrective_matrix: bool = mpsph.param(
+            False, unit="1", description="pressure gradient with the corrective matrix (exact for a linear p on any arrangement)")
 
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
@@ -251,6 +293,9 @@ class MPSOperators(mpsph.OperatorSet):
     def pressure_gradient(self, pairs, p, rho):
         n0 = self.constants(pairs.re)[0]
         use_min = self.params.gradient_correction == "minimum"
+        if self.params.corrective_matrix:
+            return _gradient_corrected(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
+                                       np.asarray(p, dtype=np.float64), self.dim / n0, use_min, rho)
         return _gradient_scalar(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
                                 np.asarray(p, dtype=np.float64), self.dim / (n0 * rho), use_min)
 

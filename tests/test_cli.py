@@ -1,0 +1,83 @@
+"""The command line: clear errors for bad study files (exit code 2), plugin listing, validation."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import STUDIES
+from mpsph.cli import main
+
+GOOD = (STUDIES / "martin_moyce_1952.yaml").read_text()
+
+
+def _run(tmp_path, text, capsys):
+    path = tmp_path / "study.yaml"
+    path.write_text(text)
+    code = main(["validate", str(path)])
+    return code, capsys.readouterr().err, path
+
+
+@pytest.mark.parametrize("change, key, hint", [
+    (("methods:", "methds:"), "methds", "did you mean 'methods'"),
+    (("operators: mps", "operators: mpss"), "methods.classic_mps.operators", "did you mean 'mps'"),
+    (("{name: number_density, beta: 0.97}", "{name: number_density, betta: 0.97}"),
+     "methods.classic_mps.free_surface.betta", "did you mean 'beta'"),
+    (("beta: 0.97", "beta: 1.5"), "methods.classic_mps.free_surface.beta", "must be < 1"),
+    (("dt: 1.0e-4", "dt: fast"), "time.dt", "expected a number"),
+    (("name: dam_break", "name: dam_brake"), "scene.name", "did you mean 'dam_break'"),
+    (("column_width: 0.05715", "column_widht: 0.05715"), "scene.column_widht", "did you mean 'column_width'"),
+    (("radii: {operators: 2.1,", "radii: {operatros: 2.1,"), "methods.classic_mps.radii.operatros",
+     "did you mean 'operators'"),
+])
+def test_bad_study_gets_a_clear_error(tmp_path, capsys, change, key, hint):
+    assert change[0] in GOOD
+    code, err, path = _run(tmp_path, GOOD.replace(change[0], change[1], 1), capsys)
+    assert code == 2
+    assert str(path) in err and key in err and hint in err, err
+    assert "Traceback" not in err
+
+
+def test_yaml_syntax_error_names_the_line(tmp_path, capsys):
+    code, err, path = _run(tmp_path, GOOD.replace("fluid:", "fluid: [", 1), capsys)
+    assert code == 2 and str(path) in err and "line" in err
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nope.yaml")]) == 2
+    assert "nope.yaml" in capsys.readouterr().err
+
+
+def test_the_shipped_studies_validate(capsys):
+    for study in sorted(STUDIES.glob("*.yaml")):
+        assert main(["validate", str(study)]) == 0, capsys.readouterr().err
+
+
+def test_plugins_lists_parameters_with_units(capsys):
+    assert main(["plugins", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ppe = out["components"]["pressure"]["mps_ppe"]
+    units = {p["name"]: p["unit"] for p in ppe["parameters"]}
+    assert units["compressibility"] == "1/Pa" and units["relaxation"] == "1"
+    assert all(p["builtin"] for p in out["plugins"])
+
+
+def test_blocked_plugin_disappears_from_the_command_line(tmp_path):
+    env = dict(os.environ, MPSPH_BLOCK_PLUGINS="scene_dam_break")
+    listing = subprocess.run([sys.executable, "-m", "mpsph.cli", "plugins"], capture_output=True, text=True, env=env)
+    assert listing.returncode == 0 and "blocked: scene_dam_break" in listing.stdout
+    scenes = listing.stdout.split("\nscene:\n")[1].split("\n\n")[0]
+    assert "hydrostatic_tank" in scenes and "dam_break" not in scenes
+    run = subprocess.run([sys.executable, "-m", "mpsph.cli", "validate", str(STUDIES / "martin_moyce_1952.yaml")],
+                         capture_output=True, text=True, env=env)
+    assert run.returncode == 2 and "scene.name" in run.stderr and "dam_break" in run.stderr
+
+
+def test_schema_is_json(capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert "properties" in schema and "methods" in schema["properties"]

@@ -1,0 +1,56 @@
+"""Water at rest: classic MPS holds the hydrostatic pressure p = rho g H at the floor.
+
+Bound (issue 2): the time mean of the lowest fluid row's pressure over the last 0.2 s of 1 s is
+within 5% of rho g H (H = 0.1 m, l0 = 5 mm, H/l0 = 20), at dt = 5e-4 s and 1e-4 s with the same
+default settings. Classic MPS never settles, so the noise (standard deviation over time of that
+row mean) and the largest spurious speed are measured and printed, not bounded.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import load
+from mpsph.runner import run_study
+
+
+@pytest.mark.parametrize("dt", [5e-4, 1e-4])
+def test_floor_pressure_is_rho_g_h(registry, tmp_path, dt):
+    study = load("hydrostatic_tank.yaml", registry, dt=dt, snapshots=(0.0, 1.0))
+    result = run_study(study, tmp_path, quiet=True)
+    row = result.rows[0]
+    assert row["status"] == "finished", row["diagnosis"]
+    print(f"\nhydrostatic dt={dt}: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}, noise "
+          f"{row['floor_pressure_noise']:.4f}, largest spurious speed {row['floor_speed_max']:.4f} m/s")
+    (tmp_path / "hydrostatic.json").write_text(json.dumps(row, default=str))
+    assert abs(row["floor_pressure_ratio"] - 1.0) < 0.05  # the bound of issue 2
+    assert row["floor_pressure_expected"] == pytest.approx(1000 * 9.81 * 0.1)
+
+
+def test_hydrostatic_3d_smoke(registry, tmp_path):
+    """The core is not 2D-only: a 3D tank (H/l0 = 10) holds rho g H at the floor after 0.1 s.
+
+    A short, coarse run: the bound is 15% (the 2D run at this depth and time is within 5%; the 3D
+    column is only ten particles deep and the average covers 0.05 s).
+    """
+    study = load("hydrostatic_tank.yaml", registry, end=0.1, samples=0.001, snapshots=(0.0, 0.1))
+    scene = study.scene
+    params = scene.params.model_copy(update={"dim": 3, "width": 0.05, "depth": 0.05, "height": 0.05})
+    import dataclasses
+
+    from mpsph.study import ComponentSpec
+
+    metric = ComponentSpec("metric", "floor_pressure", study.metrics[0].params.model_copy(update={"window": 0.05}))
+    study = dataclasses.replace(study, scene=ComponentSpec("scene", scene.name, params), metrics=(metric,))
+    row = run_study(study, tmp_path, quiet=True).rows[0]
+    assert row["status"] == "finished", row["diagnosis"]
+    print(f"\nhydrostatic 3D: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}")
+    assert abs(row["floor_pressure_ratio"] - 1.0) < 0.15
+    case = json.loads((tmp_path / row["case"] / "case.json").read_text())
+    assert case["dim"] == 3
+    import meshio
+
+    mesh = meshio.read(tmp_path / row["case"] / "particles_00001.vtu")
+    assert np.ptp(mesh.points[:, 2]) > 0.04  # particles really span the third dimension

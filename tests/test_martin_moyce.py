@@ -1,0 +1,51 @@
+"""Classic MPS against the water-column collapse of Martin & Moyce 1952 (front position Z(T)).
+
+Bounds (issue 2), for every data point with T <= 3.5:
+- raw: |Z - Z_data| / Z_data < 20%. Simulations lead this experiment early on (the gate's
+  lifting time): a plain classic-MPS prototype was 12% to 20% ahead at every point.
+- after one fitted time shift (expected 0.2 to 0.35 in T): < 3% at every point.
+- the two finest resolutions within 2% of each other (slow test, the full study).
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import load, with_resolutions
+from mpsph.runner import run_study
+
+
+def _check(row):
+    assert row["status"] == "finished", row["diagnosis"]
+    points = row["front_points"]
+    assert len(points) == 5  # the data points with T <= 3.5
+    assert all(abs(p["error"]) < 0.20 for p in points), points
+    assert 0.1 < row["front_shift"] < 0.45, row["front_shift"]  # the gate delay, in T
+    assert all(abs(p["shifted_error"]) < 0.03 for p in points), points
+
+
+def test_front_position_coarse(registry, tmp_path):
+    """a/l0 = 20: the raw and time-shifted bounds already hold at the coarsest resolution."""
+    study = with_resolutions(load("martin_moyce_1952.yaml", registry, snapshots=(0.0, 0.2)), [0.0028575])
+    result = run_study(study, tmp_path, quiet=True)
+    row = result.rows[0]
+    print(f"\nMartin & Moyce a/l0=20: raw error max {row['front_error_max']:.3f}, shift {row['front_shift']:.3f}, "
+          f"shifted error max {row['front_shifted_error_max']:.3f}")
+    _check(row)
+    assert (tmp_path / "front_position.png").stat().st_size > 10_000  # the figure was drawn
+    case = json.loads((tmp_path / row["case"] / "case.json").read_text())
+    assert "strain_rate" not in case["stages"]  # a Newtonian fluid needs no strain rate
+
+
+@pytest.mark.slow
+def test_martin_moyce_study(registry, tmp_path):
+    """The full study, a/l0 = 20, 40, 60: every resolution within the bounds, and converged."""
+    result = run_study(load("martin_moyce_1952.yaml", registry), tmp_path, quiet=True)
+    for row in result.rows:
+        print(f"\n{row['case']}: raw {row['front_error_max']:.3f} shift {row['front_shift']:.3f} "
+              f"shifted {row['front_shifted_error_max']:.3f} wall {row['wall_seconds']:.0f} s")
+        _check(row)
+    finest = result.comparison["classic_mps"]["front_finest_pair_max_rel_diff"]
+    print(f"two finest resolutions differ by at most {finest:.4f}")
+    assert finest < 0.02

@@ -1,0 +1,81 @@
+"""The loop is assembled from what the scene and the components need, and records what ran."""
+from __future__ import annotations
+
+import numpy as np
+
+import mpsph
+from mpsph.simulation import Method, Simulation
+from mpsph_plugins.mps_koshizuka_oka_1996 import MPSOperators, MPSPressurePoisson, MPSWeight
+from mpsph_plugins.number_density_surface import NumberDensitySurface
+from mpsph_plugins.rheology_newtonian import Newtonian
+from mpsph_plugins.scene_hydrostatic_tank import HydrostaticTank
+
+
+class ShearThinning(mpsph.Rheology):
+    """A test rheology that depends on the shear rate: mu = 1e-3 / (1 + |gamma|)."""
+
+    name = "test_shear_thinning"
+
+    def viscosity(self, shear_rate):
+        self.seen = np.asarray(shear_rate).copy()
+        return 1e-3 / (1.0 + shear_rate)
+
+    def max_viscosity(self):
+        return 1e-3
+
+
+def _sim(scene, rheology, detector=True):
+    method = Method("mps", MPSWeight(), MPSOperators(), NumberDensitySurface() if detector else None,
+                    MPSPressurePoisson(), {"operators": 2.1, "free_surface": 2.1, "pressure": 3.1})
+    return Simulation(scene, density=1000.0, rheology=rheology, method=method, dt=5e-4, end=5e-3)
+
+
+def test_newtonian_fluid_skips_the_strain_rate():
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    sim = _sim(scene, Newtonian())
+    assert sim.run().status == "finished"
+    assert "strain_rate" not in sim.stages and "strain_rate" not in sim.timer.totals
+    assert sim.stages == ["viscous", "predict", "free_surface", "pressure"]
+
+
+def test_shear_dependent_rheology_gets_the_strain_rate():
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    rheology = ShearThinning()
+    sim = _sim(scene, rheology)
+    assert sim.run().status == "finished"
+    assert sim.stages[0] == "strain_rate" and "strain_rate" in sim.timer.totals
+    assert rheology.seen.shape == (scene.x.shape[0],) and np.all(rheology.seen >= 0)
+
+
+def test_inviscid_fluid_skips_the_viscous_term():
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    sim = _sim(scene, Newtonian(viscosity=0.0))
+    sim.run()
+    assert "viscous" not in sim.stages and "viscous" not in sim.timer.totals
+
+
+def test_no_free_surface_no_detection():
+    """A scene without a free surface: the detector is never called, and the pressure is still solved."""
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    scene.free_surface = False
+
+    class Refuse(NumberDensitySurface):
+        def detect(self, ctx):
+            raise AssertionError("free-surface detection ran in a scene without a free surface")
+
+    sim = _sim(scene, Newtonian())
+    sim.method.free_surface = Refuse()
+    result = sim.run()
+    assert result.status == "finished", result.diagnosis
+    assert "free_surface" not in sim.stages and "free_surface" not in sim.timer.totals
+    assert not result.state.surface.any() and np.all(np.isfinite(result.state.p))
+    assert sim.timer.totals["pressure_solve"] > 0
+
+
+def test_walls_that_do_not_move_are_not_moved():
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    sim = _sim(scene, Newtonian())
+    result = sim.run()
+    walls = scene.kind != mpsph.FLUID
+    assert "wall_motion" not in sim.stages
+    assert np.array_equal(result.state.x[walls], scene.x[walls])
