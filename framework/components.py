@@ -61,7 +61,7 @@ class OperatorSet(Component, ABC):
     Each method returns one value per particle; rows of particles that are not FLUID may be zero
     where only fluid particles need them (accelerations). ``prepare`` is called once before the
     run with the kernel, the initial spacing l0 (m) and the dimension, so lattice constants such
-    as n0 and lambda can be computed per radius (:func:`mpsph.lattice.lattice_offsets`).
+    as n0 and lambda can be computed per radius (:func:`mpsph.lattice_constants.lattice_offsets`).
     """
 
     kind = "operators"

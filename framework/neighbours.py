@@ -25,65 +25,56 @@ def _cell_keys(x, lo, size, dims):
     return keys
 
 
+@nb.njit(cache=True)
+def _cell_range(key, sorted_keys, cell_start, dense):
+    if dense:
+        return cell_start[key], cell_start[key + 1]
+    return (np.searchsorted(sorted_keys, key, side="left"), np.searchsorted(sorted_keys, key, side="right"))
+
+
 @nb.njit(cache=True, parallel=True)
-def _build(x, cutoff, lo, dims, order, sorted_keys):
-    """Candidate CSR (indptr, indices) of all pairs closer than cutoff, j != i."""
+def _build(x, cutoff, lo, dims, order, sorted_keys, cell_start, dense):
+    """Candidate CSR (indptr, indices) of all pairs closer than cutoff, j != i.
+
+    Cells are found through ``cell_start`` (dense grid, counting sort) or, when the grid would
+    be too large, by binary search on the sorted keys.
+    """
     n, d = x.shape
     ncell_off = 3**d
     counts = np.zeros(n + 1, dtype=np.int64)
     c2 = cutoff * cutoff
-    for i in nb.prange(n):
-        cnt = 0
-        for off in range(ncell_off):
-            key, ok, rem = 0, True, off
-            for a in range(d):
-                c = int((x[i, a] - lo[a]) / cutoff) + (rem % 3) - 1
-                rem //= 3
-                if c < 0 or c >= dims[a]:
-                    ok = False
-                key = key * dims[a] + c
-            if not ok:
-                continue
-            start = np.searchsorted(sorted_keys, key, side="left")
-            stop = np.searchsorted(sorted_keys, key, side="right")
-            for s in range(start, stop):
-                j = order[s]
-                if j == i:
-                    continue
-                r2 = 0.0
+    for fill in range(2):
+        if fill == 1:
+            indptr = np.cumsum(counts)
+            indices = np.empty(indptr[n], dtype=np.int64)
+        for i in nb.prange(n):
+            pos = indptr[i] if fill == 1 else 0
+            cnt = 0
+            for off in range(ncell_off):
+                key, ok, rem = 0, True, off
                 for a in range(d):
-                    dx = x[j, a] - x[i, a]
-                    r2 += dx * dx
-                if r2 < c2:
-                    cnt += 1
-        counts[i + 1] = cnt
-    indptr = np.cumsum(counts)
-    indices = np.empty(indptr[n], dtype=np.int64)
-    for i in nb.prange(n):
-        pos = indptr[i]
-        for off in range(ncell_off):
-            key, ok, rem = 0, True, off
-            for a in range(d):
-                c = int((x[i, a] - lo[a]) / cutoff) + (rem % 3) - 1
-                rem //= 3
-                if c < 0 or c >= dims[a]:
-                    ok = False
-                key = key * dims[a] + c
-            if not ok:
-                continue
-            start = np.searchsorted(sorted_keys, key, side="left")
-            stop = np.searchsorted(sorted_keys, key, side="right")
-            for s in range(start, stop):
-                j = order[s]
-                if j == i:
+                    c = int((x[i, a] - lo[a]) / cutoff) + (rem % 3) - 1
+                    rem //= 3
+                    if c < 0 or c >= dims[a]:
+                        ok = False
+                    key = key * dims[a] + c
+                if not ok:
                     continue
-                r2 = 0.0
-                for a in range(d):
-                    dx = x[j, a] - x[i, a]
-                    r2 += dx * dx
-                if r2 < c2:
-                    indices[pos] = j
-                    pos += 1
+                start, stop = _cell_range(key, sorted_keys, cell_start, dense)
+                for s in range(start, stop):
+                    j = order[s]
+                    if j == i:
+                        continue
+                    r2 = 0.0
+                    for a in range(d):
+                        dx = x[j, a] - x[i, a]
+                        r2 += dx * dx
+                    if r2 < c2:
+                        if fill == 1:
+                            indices[pos + cnt] = j
+                        cnt += 1
+            if fill == 0:
+                counts[i + 1] = cnt
     return indptr, indices
 
 
@@ -153,7 +144,14 @@ def build_candidates(x: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarr
         raise ValueError("particles spread over too many cells: the domain has blown up")
     keys = _cell_keys(x, lo, cutoff, dims)
     order = np.argsort(keys, kind="stable").astype(np.int64)
-    return _build(x, cutoff, lo, dims, order, keys[order])
+    ncell = int(np.prod(dims.astype(float)))
+    dense = ncell <= 8 * n + 1024
+    if dense:
+        cell_start = np.zeros(ncell + 1, dtype=np.int64)
+        np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
+    else:  # a sparse cloud (a particle far away): binary search instead of a huge grid
+        cell_start = np.zeros(1, dtype=np.int64)
+    return _build(x, cutoff, lo, dims, order, keys[order], cell_start, dense)
 
 
 class NeighbourSearch:
@@ -184,5 +182,7 @@ class NeighbourSearch:
         if re > self.max_radius * (1 + 1e-12):
             raise ValueError(f"radius {re} exceeds the search radius {self.max_radius}")
         x = np.ascontiguousarray(x, dtype=np.float64)
+        if not np.all(np.isfinite(x)):
+            raise ValueError("neighbour search got non-finite positions")
         self._update(x)
         return _filter(x, float(re), *self._cand)

@@ -83,7 +83,10 @@ class Registry:
         if name in self._components[kind]:
             other = self._origin[(kind, name)]
             raise PluginError(f"{kind} {name!r} is provided twice: by {other!r} and by {plugin_name!r}")
-        describe(cls.Params)  # every parameter must declare its unit
+        try:
+            describe(cls.Params)  # every parameter must declare its unit
+        except TypeError as exc:
+            raise PluginError(f"plugin {plugin_name!r}: {exc}") from None
         self._components[kind][name] = cls
         self._origin[(kind, name)] = plugin_name
 

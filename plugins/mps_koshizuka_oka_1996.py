@@ -3,7 +3,7 @@
 Weight (eq. 4 of Xiang & Chen 2012): w(r) = re/r - 1 for 0 < r < re, 0 beyond (dimensionless).
 
 Operators on the pairs of one radius re (r_ij = r_j - r_i, d the dimension, n0 and lambda of the
-initial square/cubic lattice for that re, :mod:`mpsph.lattice`):
+initial square/cubic lattice for that re, :mod:`mpsph.lattice_constants`):
 - number density     n_i = sum_{j != i} w_ij
 - gradient           <grad phi>_i = (d/n0) sum_j (phi_j - phi_i) r_ij w_ij / |r_ij|^2
 - pressure gradient  the same with phi_i replaced by min(phi_i, phi_j over the neighbours) (1998),
@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import mpsph
-from mpsph.lattice import lattice_constants
+from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver
 
 DUMMY, FLUID = mpsph.DUMMY, mpsph.FLUID
@@ -225,11 +225,13 @@ def _viscous(indptr, indices, w, kind, u, mu, coef, harmonic):
 
 
 @nb.njit(cache=True)
-def _skip_dummy(indices, kind, c):
+def _skip_dummy(indptr, indices, kind, c):
+    """The coefficients with every pair that has a dummy end (i or j) set to 0."""
     out = c.copy()
-    for k in range(indices.size):
-        if kind[indices[k]] == 2:
-            out[k] = 0.0
+    for i in range(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if kind[i] == 2 or kind[indices[k]] == 2:
+                out[k] = 0.0
     return out
 
 
@@ -288,7 +290,7 @@ class MPSOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return _skip_dummy(pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
+        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
 
     def pressure_gradient(self, pairs, p, rho):
         n0 = self.constants(pairs.re)[0]
@@ -304,22 +306,33 @@ class MPSOperators(mpsph.OperatorSet):
                         self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
 
     def explicit_viscous_limit(self, re, nu_max):
-        """Forward-Euler bound dt <= 2 / (nu_max * max eigenvalue of the MPS Laplacian).
+        """Forward-Euler bound dt <= 2 / (nu_max |lambda_max|) of the MPS Laplacian on the lattice.
 
-        The largest eigenvalue on a lattice is that of the checkerboard mode,
-        (2d/(lambda n0)) * sum_j w_ij (1 - cos(pi (k_x + k_y)))  = (2d/(lambda n0)) * 2 * sum over
-        neighbours at odd lattice distance of w_ij (../shared/REFERENCE.md section 7: 1.00 l0^2/nu
-        for re = 3.1 l0, 0.51 for 2.1, 1.68 for 4.1).
+        A Fourier mode exp(i k.x) has the eigenvalue -(2d/(lambda n0)) S(k) with
+        S(k) = sum_j w_j (1 - cos k.r_j); |lambda_max| is the maximum of S over the Brillouin zone
+        [0, pi/l0]^d, found on a grid and refined (the checkerboard mode k = (pi, pi) is the
+        maximum in 2D for re = 3.1 and 4.1 l0, not for 2.1 l0 nor in 3D). On the square lattice:
+        0.514 l0^2/nu for re = 2.1 l0, 0.999 for 3.1, 1.675 for 4.1 (../shared/REFERENCE.md s. 7).
         """
         if nu_max <= 0:
             return np.inf
-        from mpsph.lattice import lattice_offsets
+        from scipy.optimize import minimize
 
-        off = lattice_offsets(self.l0, re, self.dim)
-        parity = np.rint(off.sum(axis=1) / self.l0).astype(int) % 2
-        w = self.kernel.weight(np.linalg.norm(off, axis=1), re, self.dim)
-        eig = self._laplacian_coef(re) * 2.0 * np.sum(w[parity == 1])
-        return 2.0 / (nu_max * eig)
+        from mpsph.lattice_constants import lattice_offsets
+
+        off = lattice_offsets(self.l0, re, self.dim) / self.l0
+        w = self.kernel.weight(np.linalg.norm(off, axis=1) * self.l0, re, self.dim)
+
+        def S(k):
+            return float(np.sum(w * (1.0 - np.cos(off @ k))))
+
+        axis = np.linspace(0.0, np.pi, 33 if self.dim == 2 else 17)
+        grid = np.stack(np.meshgrid(*[axis] * self.dim, indexing="ij"), axis=-1).reshape(-1, self.dim)
+        values = np.sum(w[None, :] * (1.0 - np.cos(grid @ off.T)), axis=1)
+        k0 = grid[np.argmax(values)]
+        best = minimize(lambda k: -S(k), k0, bounds=[(0.0, np.pi)] * self.dim, method="L-BFGS-B")
+        smax = max(S(best.x), float(values.max()))
+        return 2.0 / (nu_max * self._laplacian_coef(re) * smax)
 
 
 # ----------------------------------------------------------------------------- pressure solve
@@ -382,6 +395,7 @@ def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
     """Velocities after pairwise inelastic collisions of approaching particles closer than distance."""
     n, d = u.shape
     out = u.copy()
+    hits = 0
     for i in range(n):
         if kind[i] != 0:
             continue
@@ -393,11 +407,12 @@ def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
             for a in range(d):
                 approach += (u[i, a] - u[j, a]) * rij[k, a] / r[k]
             if approach > 0.0:
+                hits += 1
                 # equal masses: each partner of a fluid pair takes half the impulse; walls are immovable
                 share = 0.5 if kind[j] == 0 else 1.0
                 for a in range(d):
                     out[i, a] -= share * (1.0 + restitution) * approach * rij[k, a] / r[k]
-    return out
+    return out, hits
 
 
 class MPSPressurePoisson(mpsph.PressureSolver):
@@ -436,11 +451,12 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         rho, dt = ctx.rho, ctx.dt
         if prm.collision:
             pairs = ctx.pairs("operators")
-            u_new = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u,
-                             prm.collision_distance * ctx.l0, prm.restitution)
-            st.x += dt * (u_new - st.u)
-            st.u = u_new
-            ctx.moved()
+            u_new, hits = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u,
+                                   prm.collision_distance * ctx.l0, prm.restitution)
+            if hits:
+                st.x += dt * (u_new - st.u)
+                st.u = u_new
+                ctx.moved()
         src_pairs = ctx.pairs(prm.source_radius)
         n_star = ops.number_density(src_pairs)
         n0 = ops.reference_density(src_pairs.re)

@@ -1,0 +1,170 @@
+"""Neighbour search: the cell-list pairs are exactly those of a brute-force k-d tree, with or without a skin."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial import cKDTree
+
+from mpsph.neighbours import NeighbourSearch
+
+SETTINGS = settings(max_examples=40, deadline=None)  # numba kernels: no per-example deadline
+
+# A pair at distance r == re (to round-off) is a matter of convention: the search keeps r < re,
+# cKDTree.query_pairs keeps r <= re, and the two compute r with different round-off. Pairs within
+# this relative band of re may differ; every other pair must agree exactly.
+BOUNDARY = 1e-12
+
+
+@st.composite
+def clouds(draw, dim):
+    """(positions, radius): spread-out or clustered points, possibly one particle far away."""
+    n = draw(st.integers(0, 300))
+    radius = draw(st.floats(1e-3, 1.0))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    origin = draw(st.floats(-100.0, 100.0))
+    if draw(st.sampled_from(["spread", "clustered"])) == "spread":
+        extent = radius * draw(st.floats(0.5, 30.0))
+        x = origin + rng.uniform(0.0, extent, (n, dim))
+    else:
+        centres = origin + rng.uniform(0.0, 20 * radius, (draw(st.integers(1, 4)), dim))
+        spread = radius * draw(st.floats(0.05, 2.0))
+        x = centres[rng.integers(len(centres), size=n)] + rng.normal(0.0, spread, (n, dim))
+    if n and draw(st.booleans()):
+        direction = rng.normal(size=dim)
+        x[rng.integers(n)] = origin + direction / np.linalg.norm(direction) * radius * 10 ** draw(st.floats(1.0, 4.0))
+    if n > 1 and draw(st.booleans()):
+        x[1] = x[0]  # two particles on top of each other: a pair at r = 0
+    return x, radius
+
+
+def pair_keys(rows, cols, n):
+    """Ordered pairs (i, j) as sorted integer keys i * n + j."""
+    return np.sort(np.asarray(rows, np.int64) * n + np.asarray(cols, np.int64))
+
+
+def brute_force(x, re):
+    """Keys of all ordered pairs (i, j), i != j, with |x_j - x_i| <= re, from a k-d tree."""
+    n = len(x)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    ij = cKDTree(x).query_pairs(re, output_type="ndarray").reshape(-1, 2)
+    return pair_keys(np.concatenate([ij[:, 0], ij[:, 1]]), np.concatenate([ij[:, 1], ij[:, 0]]), n)
+
+
+def assert_exact(x, re, result):
+    """The CSR result is well formed, holds exactly the brute-force pairs, and rij, r are right."""
+    indptr, indices, rij, r = result
+    n, d = x.shape
+    assert indptr.shape == (n + 1,) and indptr[0] == 0 and np.all(np.diff(indptr) >= 0)
+    assert indices.shape == r.shape == (indptr[-1],) and rij.shape == (indptr[-1], d)
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    got = pair_keys(rows, indices, n)
+    assert np.all(np.diff(got) > 0)  # no duplicated pair
+    assert np.all(rows != indices)  # never the particle itself
+    assert np.all(r < re)
+
+    for key in np.setxor1d(got, brute_force(x, re)):
+        i, j = divmod(int(key), n)
+        dist = np.linalg.norm(x[j] - x[i])
+        assert abs(dist - re) <= BOUNDARY * re, f"pair {(i, j)} at r = {dist!r} for re = {re!r}"
+
+    # same arithmetic as x[j] - x[i]: bit-identical; r = sqrt(sum dx^2): two roundings at most
+    np.testing.assert_array_equal(rij, x[indices] - x[rows])
+    np.testing.assert_allclose(r, np.linalg.norm(rij, axis=1), rtol=1e-15, atol=0)
+
+
+@SETTINGS
+@given(cloud=clouds(2), fraction=st.floats(0.05, 1.0), skin=st.floats(0.0, 1.0))
+def test_pairs_in_2d_are_those_of_a_brute_force_search(cloud, fraction, skin):
+    x, max_radius = cloud
+    re = fraction * max_radius  # any radius up to the search radius
+    ns = NeighbourSearch(max_radius, skin * max_radius)
+    assert_exact(x, re, ns.pairs(x, re))
+    assert_exact(x, max_radius, ns.pairs(x, max_radius))  # another radius from the same candidates
+    assert ns.builds == 1
+
+
+@SETTINGS
+@given(cloud=clouds(3), fraction=st.floats(0.05, 1.0), skin=st.floats(0.0, 1.0))
+def test_pairs_in_3d_are_those_of_a_brute_force_search(cloud, fraction, skin):
+    x, max_radius = cloud
+    re = fraction * max_radius
+    ns = NeighbourSearch(max_radius, skin * max_radius)
+    assert_exact(x, re, ns.pairs(x, re))
+    assert ns.builds == 1
+
+
+@SETTINGS
+@given(cloud=clouds(2), dim3=st.booleans(), skin=st.floats(0.05, 1.0), below=st.floats(0.0, 0.999),
+       above=st.floats(1.01, 4.0), seed=st.integers(0, 2**32 - 1))
+def test_the_skin_keeps_lists_exact_and_rebuilds_only_when_needed(cloud, dim3, skin, below, above, seed):
+    x, re = cloud
+    if dim3:  # lift the cloud into 3D with a random third coordinate
+        x = np.column_stack([x, np.random.default_rng(seed).uniform(0, 3 * re, len(x))])
+    rng = np.random.default_rng(seed)
+    skin *= re
+    ns = NeighbourSearch(re, skin)
+    assert_exact(x, re, ns.pairs(x, re))
+    assert ns.builds == 1
+
+    def moved(x0, largest):
+        """x0 displaced randomly, the largest displacement being exactly ``largest``."""
+        step = rng.normal(size=x0.shape)
+        norms = np.linalg.norm(step, axis=1)
+        return x0 + step * (largest / norms.max()) if len(x0) else x0
+
+    # every particle moved by less than skin/2 since the build: the candidates still hold every pair
+    y = moved(x, below * skin / 2)
+    assert_exact(y, re, ns.pairs(y, re))
+    assert ns.builds == 1
+    if len(x) == 0:
+        return
+    # one particle moved by more than skin/2: the search must rebuild, and stays exact
+    z = moved(x, above * skin / 2)
+    assert_exact(z, re, ns.pairs(z, re))
+    assert ns.builds == 2
+
+
+def test_a_changed_particle_count_rebuilds():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1, (100, 2))
+    ns = NeighbourSearch(0.1, 0.05)
+    ns.pairs(x, 0.1)
+    assert_exact(x[:60], 0.1, ns.pairs(x[:60], 0.1))
+    assert ns.builds == 2
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_positions_raise(bad):
+    x = np.random.default_rng(1).uniform(0, 1, (50, 2))
+    x[7, 1] = bad
+    with pytest.raises(ValueError, match="non-finite"):
+        NeighbourSearch(0.1, 0.02).pairs(x, 0.1)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_positions_raise_after_a_build(bad):
+    """A particle that turns NaN between steps must not silently lose its neighbours."""
+    x = np.random.default_rng(2).uniform(0, 1, (50, 2))
+    ns = NeighbourSearch(0.1, 0.02)
+    ns.pairs(x, 0.1)
+    y = x.copy()
+    y[7] = bad
+    with pytest.raises(ValueError, match="non-finite"):
+        ns.pairs(y, 0.1)
+
+
+def test_a_radius_above_the_search_radius_raises():
+    x = np.random.default_rng(3).uniform(0, 1, (20, 3))
+    ns = NeighbourSearch(0.1, 0.02)
+    with pytest.raises(ValueError, match="exceeds the search radius"):
+        ns.pairs(x, 0.1 * 1.001)
+    assert_exact(x, 0.1, ns.pairs(x, 0.1))  # the search radius itself is fine
+
+
+@pytest.mark.parametrize("max_radius,skin", [(0.0, 0.1), (-1.0, 0.0), (0.1, -0.01)])
+def test_invalid_search_parameters_raise(max_radius, skin):
+    with pytest.raises(ValueError):
+        NeighbourSearch(max_radius, skin)
