@@ -1,31 +1,183 @@
 """The sparse linear-algebra back end shared by every implicit stage (pressure, viscosity).
 
-Matrices are SciPy CSR; symmetric positive definite systems are solved by conjugate gradients
-preconditioned with smoothed-aggregation algebraic multigrid (pyamg) or Jacobi, warm-started
-from the previous solution. The tolerance is on the relative residual |b - A x| / |b|.
+Matrices are SciPy CSR; symmetric positive definite systems are solved by conjugate gradients,
+warm-started from the previous solution. The tolerance is on the relative residual |b - A x| / |b|.
+
+Two back ends:
+
+* ``"jacobi"`` / ``"none"``: CG with a Jacobi (or no) preconditioner written entirely in numba,
+  so an iteration costs one SpMV (rows in parallel for larger matrices) and three vector passes
+  and no Python call. This wins for small and medium systems, where SciPy's per-iteration Python
+  overhead dominates.
+* ``"amg"``: SciPy CG preconditioned with a smoothed-aggregation AMG V-cycle (pyamg). Its
+  iteration count hardly grows with the size, so it wins for large systems.
+
+``"auto"`` picks ``"jacobi"`` below ``AUTO_AMG_THRESHOLD`` unknowns and ``"amg"`` from there on.
 """
 from __future__ import annotations
 
+import types
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-PRECONDITIONERS = ("amg", "jacobi", "none")
+PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
+
+# "auto" uses AMG from this many unknowns on. Measured on 2D grid matrices (stencil radius 3.1
+# cells, 29 nonzeros a row, weights re/r - 1, diagonal shift 1e-3), rtol 1e-8, 2 cores, median
+# of 9 solves, ms, from x0 = 0 / from the solution for a 1 % different rhs (a time step):
+#        n    numba Jacobi-CG   AMG-CG, hierarchy reused   AMG-CG + hierarchy setup
+#    2,025        2.6 / 2.1            7.2 / 4.0                  20 / 17
+#   10,000         26 / 15              33 / 22                   72 / 62
+#   14,884         33 / 35              33 / 36                   92 / 96
+#   19,881         73 / 56              48 / 48                  130 / 130
+#   50,176        187 / 183            131 / 143                 331 / 343
+# (run-to-run spread ~20 %): they break even near 15,000 unknowns with the reused hierarchy of
+# SPDSolver; solve_spd, which builds it on every call, would only gain from AMG beyond ~50,000.
+AUTO_AMG_THRESHOLD = 15_000
+
+# The numba CG runs the SpMV rows in parallel (prange) from this many stored entries on, when
+# numba has more than one thread. Speed-up of a whole solve on 2 threads (3 runs, idle machine):
+# 1.0 at 12k entries (n = 484), 1.2-1.35 at 27k-55k (n = 1,024-2,025), 1.35-1.55 at 84k-141k,
+# 1.45-1.65 at 283k (n = 10,000). Caveat: when other processes keep the cores busy, each SpMV
+# waits for a descheduled worker and the solve was 2-25x slower than serial; it is also slowed for
+# ~0.1 s after a NumPy BLAS call on a vector longer than 10,000, while OpenBLAS's threads spin
+# (78 ms instead of 33 ms, serial 46 ms, at n = 10,000). NUMBA_NUM_THREADS=1 selects serial.
+PARALLEL_NNZ = 25_000
 
 
-def _preconditioner(A: sp.csr_matrix, kind: str):
-    if kind == "amg":
-        import pyamg  # imported here: only implicit stages need it
+# ----------------------------------------------------------------------------------------------
+# numba kernels. Indices are cast to unsigned before indexing so that numba emits no
+# negative-index wraparound code (with it the SpMV was ~2.5x slower than SciPy's; without, equal).
 
-        return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=50).aspreconditioner(cycle="V")
-    if kind == "jacobi":
-        return sp.diags(1.0 / A.diagonal())
-    if kind == "none":
-        return None
-    raise ValueError(f"unknown preconditioner {kind!r}; valid: {', '.join(PRECONDITIONERS)}")
+@nb.njit(cache=True)
+def _spmv(indptr, indices, data, x, out):
+    """out = A x for A in CSR (indptr, indices, data)."""
+    for i in range(out.shape[0]):
+        s = 0.0
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            s += data[k] * x[np.uint64(indices[k])]
+        out[i] = s
 
+
+@nb.njit(cache=True)
+def _inverse_diagonal(indptr, indices, data):
+    """1 / diag(A) (duplicate diagonal entries summed); raises if a diagonal entry is not > 0."""
+    n = indptr.shape[0] - 1
+    d = np.zeros(n)
+    for i in range(n):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            if indices[k] == i:
+                d[i] += data[k]
+    for i in range(n):
+        if not d[i] > 0.0:
+            raise ValueError("Jacobi preconditioning needs a positive diagonal (A is not SPD)")
+        d[i] = 1.0 / d[i]
+    return d
+
+
+def _pcg_py(indptr, indices, data, dinv, b, x0, rtol, maxiter):
+    """Preconditioned CG for A x = b with M^-1 = diag(dinv), from x0 (not modified).
+
+    Stops when the recursively updated residual r satisfies |r| <= rtol |b|, after ``maxiter``
+    iterations, or on breakdown (p.Ap <= 0 or not finite: A is not SPD). Returns
+    (x, iterations, converged). Only the SpMV rows are a ``prange``; the dot products are serial
+    loops, so the parallel build gives bitwise the serial result whatever the number of threads.
+    """
+    n = b.shape[0]
+    x = x0.copy()
+    r = np.empty(n)
+    p = np.empty(n)
+    q = np.empty(n)
+    bb = 0.0
+    for i in range(n):
+        bb += b[i] * b[i]
+    if bb == 0.0:
+        return np.zeros(n), 0, True
+    tol2 = rtol * rtol * bb
+    _spmv(indptr, indices, data, x, q)
+    rr = 0.0
+    rz = 0.0
+    for i in range(n):
+        ri = b[i] - q[i]
+        r[i] = ri
+        zi = dinv[i] * ri
+        p[i] = zi
+        rr += ri * ri
+        rz += ri * zi
+    if rr <= tol2:
+        return x, 0, True
+    for it in range(1, maxiter + 1):
+        for i in nb.prange(n):  # q = A p
+            s = 0.0
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                s += data[k] * p[np.uint64(indices[k])]
+            q[i] = s
+        pq = 0.0
+        for i in range(n):
+            pq += p[i] * q[i]
+        if not (pq > 0.0 and np.isfinite(pq)):
+            return x, it - 1, False
+        alpha = rz / pq
+        rr = 0.0
+        rz_new = 0.0
+        for i in range(n):
+            x[i] += alpha * p[i]
+            ri = r[i] - alpha * q[i]
+            r[i] = ri
+            rr += ri * ri
+            rz_new += dinv[i] * ri * ri
+        if rr <= tol2:
+            return x, it, True
+        if not np.isfinite(rr):
+            return x, it, False
+        beta = rz_new / rz
+        rz = rz_new
+        for i in range(n):
+            p[i] = dinv[i] * r[i] + beta * p[i]
+    return x, maxiter, False
+
+
+def _renamed(f, name: str):
+    """A copy of function f under another name, so that two numba builds of it (serial and
+    parallel) get separate cache files instead of overwriting each other's."""
+    g = types.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
+    g.__qualname__ = name
+    return g
+
+
+# Two builds of one body: in the serial one ``prange`` is ``range``. (A serial kernel calling a
+# separate parallel SpMV would be simpler but segfaults when loaded from numba's cache,
+# numba issue #8578.)
+_pcg_serial = nb.njit(cache=True)(_renamed(_pcg_py, "_pcg_serial"))
+_pcg_parallel = nb.njit(cache=True, parallel=True)(_renamed(_pcg_py, "_pcg_parallel"))
+
+
+def _pcg_jacobi(indptr, indices, data, b, x0, rtol, maxiter, parallel=False):
+    """Jacobi-preconditioned CG for the CSR matrix (indptr, indices, data): (x, iterations, converged)."""
+    pcg = _pcg_parallel if parallel else _pcg_serial
+    return pcg(indptr, indices, data, _inverse_diagonal(indptr, indices, data), b, x0, rtol, maxiter)
+
+
+@nb.njit(cache=True)
+def _relative_residual(indptr, indices, data, b, x):
+    """|b - A x| / |b| (in numba: a NumPy norm of a long vector would wake OpenBLAS's threads,
+    which then spin and slow the next parallel kernel about 2x)."""
+    q = np.empty(b.shape[0])
+    _spmv(indptr, indices, data, x, q)
+    rr = 0.0
+    bb = 0.0
+    for i in range(b.shape[0]):
+        d = b[i] - q[i]
+        rr += d * d
+        bb += b[i] * b[i]
+    return np.sqrt(rr / bb)
+
+
+# ----------------------------------------------------------------------------------------------
 
 @dataclass
 class LinearSolve:
@@ -37,19 +189,72 @@ class LinearSolve:
     converged: bool
 
 
+def _check_kind(kind: str) -> None:
+    if kind not in PRECONDITIONERS:
+        raise ValueError(f"unknown preconditioner {kind!r}; valid: {', '.join(PRECONDITIONERS)}")
+
+
+def _resolve(kind: str, n: int) -> str:
+    """The preconditioner actually used for ``n`` unknowns ("auto" resolved by size)."""
+    _check_kind(kind)
+    if kind == "auto":
+        return "amg" if n >= AUTO_AMG_THRESHOLD else "jacobi"
+    return kind
+
+
+def _amg(A: sp.csr_matrix):
+    import pyamg  # imported here: only large implicit systems need it
+
+    return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=50).aspreconditioner(cycle="V")
+
+
 def solve_spd(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None, *, rtol: float = 1e-8,
               maxiter: int = 1000, preconditioner: str = "amg") -> LinearSolve:
-    """Solve A x = b for a symmetric positive definite CSR matrix A by preconditioned CG."""
-    n = b.shape[0]
-    bnorm = float(np.linalg.norm(b))
-    if n == 0 or bnorm == 0.0:
-        return LinearSolve(np.zeros(n), 0, 0.0, True)
+    """Solve A x = b for a symmetric positive definite CSR matrix A by preconditioned CG.
+
+    Stops at |b - A x| <= rtol |b| or after ``maxiter`` iterations; ``preconditioner`` is one of
+    ``PRECONDITIONERS``. An AMG hierarchy is built for this one solve (see ``SPDSolver`` to reuse it).
+    """
+    kind = _resolve(preconditioner, b.shape[0])
+    b, x0 = _prepare(b, x0)
+    if b.shape[0] == 0 or not np.any(b):
+        return LinearSolve(np.zeros(b.shape[0]), 0, 0.0, True)
+    A = _as_csr(A, b.shape[0])
+    if kind == "amg":
+        return _cg(A, b, x0, rtol, maxiter, _amg(A))
+    return _numba_cg(A, b, x0, rtol, maxiter, kind)
+
+
+def _prepare(b, x0):
+    b = np.ascontiguousarray(b, dtype=np.float64)
     if x0 is None or x0.shape != b.shape or not np.all(np.isfinite(x0)):
-        x0 = np.zeros(n)
-    return _cg(A, b, x0, rtol, maxiter, _preconditioner(A, preconditioner))
+        x0 = np.zeros(b.shape[0])
+    return b, np.ascontiguousarray(x0, dtype=np.float64)
+
+
+def _as_csr(A, n: int) -> sp.csr_matrix:
+    """A as float64 CSR, checked to be n x n (the numba kernels do not bounds-check)."""
+    if not sp.issparse(A) or A.format != "csr":
+        A = sp.csr_matrix(A)
+    if A.data.dtype != np.float64:
+        A = A.astype(np.float64)
+    if A.shape != (n, n):
+        raise ValueError(f"matrix of shape {A.shape} for a right-hand side of length {n}")
+    return A
+
+
+def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
+    """CG in numba: Jacobi-preconditioned ("jacobi") or unpreconditioned ("none")."""
+    args = (A.indptr, A.indices, A.data)
+    dinv = _inverse_diagonal(*args) if kind == "jacobi" else np.ones(b.shape[0])
+    pcg = _pcg_parallel if A.nnz >= PARALLEL_NNZ and nb.get_num_threads() > 1 else _pcg_serial
+    x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))
+    residual = _relative_residual(*args, b, x)
+    return LinearSolve(x, int(iterations), float(residual), bool(converged))
 
 
 def _cg(A, b, x0, rtol, maxiter, M) -> LinearSolve:
+    """SciPy CG with preconditioner M (for AMG)."""
     bnorm = float(np.linalg.norm(b))
     count = [0]
 
@@ -64,37 +269,40 @@ def _cg(A, b, x0, rtol, maxiter, M) -> LinearSolve:
 class SPDSolver:
     """A CG solver for a sequence of slowly changing SPD systems of one size (one per time step).
 
-    The preconditioner (AMG hierarchy or Jacobi) is built for one matrix and reused for the next
-    ones: CG stays correct with any fixed SPD preconditioner, only its iteration count grows. It
-    is rebuilt when the size changes, every ``max_age`` solves, or when a solve needs more than
-    ``growth`` times the iterations measured right after the last build. Each solve starts from the
-    previous solution (warm start) unless ``x0`` is given. ``builds`` counts the rebuilds.
+    The AMG hierarchy is built for one matrix and reused for the next ones: CG stays correct with
+    any fixed SPD preconditioner, only its iteration count grows. It is rebuilt when the size
+    changes, every ``max_age`` solves, or when a solve needs more than ``growth`` times the
+    iterations measured right after the last build ("auto" is also re-resolved then). Jacobi takes
+    the diagonal of each new matrix, so its "build" only records the size. Each solve starts from
+    the previous solution (warm start) unless ``x0`` is given. ``builds`` counts the (re)builds.
     """
 
     def __init__(self, preconditioner: str = "amg", *, rtol: float = 1e-8, maxiter: int = 1000,
                  max_age: int = 50, growth: float = 1.5) -> None:
-        if preconditioner not in PRECONDITIONERS:
-            raise ValueError(f"unknown preconditioner {preconditioner!r}; valid: {', '.join(PRECONDITIONERS)}")
+        _check_kind(preconditioner)
         self.kind, self.rtol, self.maxiter, self.max_age, self.growth = preconditioner, rtol, maxiter, max_age, growth
         self.builds = 0
+        self._active: str | None = None  # the resolved kind of the current build
         self._M = None
+        self._size = -1
         self._age = 0
         self._base_iterations = 0
         self._last: np.ndarray | None = None
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None) -> LinearSolve:
+        """Solve A x = b to the relative residual ``rtol``, from x0 or the previous solution."""
+        if x0 is None and self._last is not None and self._last.shape == b.shape:
+            x0 = self._last
+        b, x0 = _prepare(b, x0)
         n = b.shape[0]
-        if x0 is None:
-            x0 = self._last if self._last is not None and self._last.shape == b.shape else None
-        if x0 is None or not np.all(np.isfinite(x0)):
-            x0 = np.zeros(n)
-        if np.linalg.norm(b) == 0.0:
+        if n == 0 or not np.any(b):
             out = LinearSolve(np.zeros(n), 0, 0.0, True)
         else:
-            fresh = self._M is None or self._size != n or self._age >= self.max_age
+            A = _as_csr(A, n)
+            fresh = self._active is None or self._size != n or self._age >= self.max_age
             if fresh:
                 self._build(A)
-            out = _cg(A, b, x0, self.rtol, self.maxiter, self._M)
+            out = self._solve(A, b, x0)
             self._age += 1
             if fresh:
                 self._base_iterations = max(out.iterations, 1)
@@ -104,6 +312,13 @@ class SPDSolver:
         self._last = out.x
         return out
 
+    def _solve(self, A, b, x0) -> LinearSolve:
+        if self._active == "amg":
+            return _cg(A, b, x0, self.rtol, self.maxiter, self._M)
+        return _numba_cg(A, b, x0, self.rtol, self.maxiter, self._active)
+
     def _build(self, A: sp.csr_matrix) -> None:
-        self._M, self._size, self._age = _preconditioner(A, self.kind), A.shape[0], 0
+        self._active = _resolve(self.kind, A.shape[0])
+        self._M = _amg(A) if self._active == "amg" else None
+        self._size, self._age = A.shape[0], 0
         self.builds += 1

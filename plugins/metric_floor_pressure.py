@@ -1,8 +1,9 @@
 """Hydrostatic pressure at the floor: the lowest row of fluid particles against rho g H.
 
 Analytical solution of a fluid of depth H at rest: p = rho g (H - y) (../shared/REFERENCE.md
-section 6). The metric samples the mean pressure of the fluid particles within l0/2 of the lowest
-one and the largest fluid speed; over the last ``window`` seconds it reports the time mean of that
+section 6). The metric samples the mean pressure of the fluid particles within l0/2 of the height
+of the lowest row of the initial lattice (a fixed band, so the row does not follow one stray
+particle) and the largest fluid speed; over the last ``window`` seconds it reports the time mean of that
 row pressure over rho g H, its noise (standard deviation over time, over rho g H) and the largest
 spurious speed.
 """
@@ -25,8 +26,9 @@ class FloorPressure(mpsph.Metric):
     def sample(self, state, scene):
         fluid = state.kind == mpsph.FLUID
         y = state.x[fluid, -1]
-        row = y < y.min() + 0.5 * scene.l0
-        return {"floor_pressure": float(np.mean(state.p[fluid][row])),
+        y_row = scene.x[scene.kind == mpsph.FLUID, -1].min()
+        row = np.abs(y - y_row) < 0.5 * scene.l0
+        return {"floor_pressure": float(np.mean(state.p[fluid][row])) if row.any() else float("nan"),
                 "fluid_speed_max": float(np.max(np.linalg.norm(state.u[fluid], axis=1)))}
 
     def evaluate(self, series, case):
@@ -36,8 +38,8 @@ class FloorPressure(mpsph.Metric):
         expected = case.density * np.linalg.norm(case.scene.gravity) * case.scene.lengths[self.params.length]
         late = t >= t[-1] - self.params.window - 1e-12
         return {"floor_pressure_expected": float(expected),
-                "floor_pressure_ratio": float(np.mean(p[late]) / expected),
-                "floor_pressure_noise": float(np.std(p[late]) / expected),
+                "floor_pressure_ratio": float(np.nanmean(p[late]) / expected),
+                "floor_pressure_noise": float(np.nanstd(p[late]) / expected),
                 "floor_speed_max": float(np.max(speed[late]))}
 
 

@@ -1,0 +1,210 @@
+"""The SPD solvers of mpsph.linalg: numba Jacobi-CG, SciPy CG with AMG, the reusing SPDSolver."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mpsph import linalg
+from mpsph.linalg import PRECONDITIONERS, SPDSolver, solve_spd
+
+
+def grid_laplacian(side: int, radius: float = 3.1, shift: float = 1e-2) -> sp.csr_matrix:
+    """2D grid, weights radius/r - 1 within ``radius`` cells, Dirichlet outside, diagonal * (1 + shift)."""
+    R = int(radius)
+    offsets = [(i, j) for i in range(-R, R + 1) for j in range(-R, R + 1) if 0 < i * i + j * j <= radius**2]
+    wsum = sum(radius / np.hypot(i, j) - 1.0 for i, j in offsets)
+    n = side * side
+    a, c = np.divmod(np.arange(n), side)
+    rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.full(n, wsum * (1.0 + shift))]
+    for i, j in offsets:
+        ok = (a + i >= 0) & (a + i < side) & (c + j >= 0) & (c + j < side)
+        rows.append(np.flatnonzero(ok))
+        cols.append((a + i)[ok] * side + (c + j)[ok])
+        vals.append(np.full(ok.sum(), 1.0 - radius / np.hypot(i, j)))
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    A.sort_indices()
+    return A
+
+
+def random_spd(n: int, seed: int = 0) -> sp.csr_matrix:
+    """B B^T + n I with B sparse random (density 5 / n): SPD with condition number O(1-10)."""
+    B = sp.random(n, n, density=5.0 / n, random_state=seed, format="csr")
+    return (B @ B.T + n * sp.identity(n)).tocsr()
+
+
+def with_identity_rows(A: sp.csr_matrix, rows: np.ndarray) -> sp.csr_matrix:
+    """A with the given rows and columns replaced by those of the identity (Dirichlet unknowns)."""
+    keep = np.ones(A.shape[0])
+    keep[rows] = 0.0
+    D = sp.diags(keep)
+    return (D @ A @ D + sp.diags(1.0 - keep)).tocsr()
+
+
+def condition_bound(A: sp.csr_matrix) -> float:
+    """Upper bound on cond(A) from Gershgorin's discs (A strictly diagonally dominant): every
+    eigenvalue lies in [min_i (a_ii - r_i), max_i (a_ii + r_i)], r_i = sum_{j != i} |a_ij|."""
+    d = A.diagonal()
+    r = abs(A).sum(axis=1).A1 - np.abs(d)
+    assert np.all(d - r > 0)
+    return float(np.max(d + r) / np.min(d - r))
+
+
+SYSTEMS = {
+    "grid": lambda: grid_laplacian(14),
+    "grid_identity_rows": lambda: with_identity_rows(grid_laplacian(14), np.arange(0, 196, 7)),
+    "random": lambda: random_spd(300),
+}
+
+
+def check_solution(A, b, out, rtol):
+    """The true relative residual meets rtol and x matches a direct solve.
+
+    |x - x*| / |x*| <= cond(A) |b - A x| / |b| for any x, so the error bound is cond(A) * rtol
+    (cond bounded by Gershgorin, <= ~200 here); 1e-12 is added for the rounding of spsolve
+    itself (~cond * eps).
+    """
+    exact = spla.spsolve(A.tocsc(), b)
+    assert out.converged
+    true_residual = np.linalg.norm(b - A @ out.x) / np.linalg.norm(b)
+    assert out.residual == pytest.approx(true_residual, rel=1e-6, abs=1e-15)
+    # The recursively updated residual used for the stopping test drifts from the true one by
+    # O(eps * cond * iterations), far below rtol here: allow 1 %.
+    assert out.residual <= 1.01 * rtol
+    tol = condition_bound(A) * rtol + 1e-12
+    assert np.linalg.norm(out.x - exact) <= tol * np.linalg.norm(exact)
+
+
+@pytest.mark.parametrize("system", sorted(SYSTEMS))
+def test_numba_pcg_solves_to_rtol(system):
+    A = SYSTEMS[system]()
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    rtol = 1e-7
+    x, iterations, converged = linalg._pcg_jacobi(A.indptr, A.indices, A.data, b, np.zeros_like(b), rtol, 1000)
+    assert converged and 0 < iterations < 1000
+    out = linalg.LinearSolve(x, iterations, np.linalg.norm(b - A @ x) / np.linalg.norm(b), converged)
+    check_solution(A, b, out, rtol)
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+@pytest.mark.parametrize("system", sorted(SYSTEMS))
+def test_each_preconditioner_solves_to_rtol(system, preconditioner):
+    A = SYSTEMS[system]()
+    b = np.random.default_rng(2).standard_normal(A.shape[0])
+    rtol = 1e-6
+    check_solution(A, b, solve_spd(A, b, rtol=rtol, preconditioner=preconditioner), rtol)
+    check_solution(A, b, SPDSolver(preconditioner, rtol=rtol).solve(A, b), rtol)
+
+
+def test_parallel_pcg_matches_serial_bitwise():
+    A = grid_laplacian(20)
+    b = np.random.default_rng(3).standard_normal(A.shape[0])
+    args = (A.indptr, A.indices, A.data, b, np.zeros_like(b), 1e-8, 1000)
+    serial, parallel = linalg._pcg_jacobi(*args, parallel=False), linalg._pcg_jacobi(*args, parallel=True)
+    assert serial[1:] == parallel[1:] and serial[2]
+    assert np.array_equal(serial[0], parallel[0])
+    q = np.empty_like(b)
+    linalg._spmv(A.indptr, A.indices, A.data, b, q)
+    np.testing.assert_allclose(q, A @ b, rtol=1e-13, atol=1e-13)
+
+
+def test_int64_indices_and_x0_left_untouched():
+    A = grid_laplacian(10)
+    A.indptr, A.indices = A.indptr.astype(np.int64), A.indices.astype(np.int64)
+    b = np.ones(A.shape[0])
+    x0 = np.full_like(b, 0.5)
+    out = solve_spd(A, b, x0, rtol=1e-9, preconditioner="jacobi")
+    assert out.converged and out.residual <= 1e-9
+    assert np.all(x0 == 0.5)
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+def test_zero_rhs_returns_zeros(preconditioner):
+    A = grid_laplacian(8)
+    b = np.zeros(A.shape[0])
+    out = solve_spd(A, b, np.ones_like(b), preconditioner=preconditioner)
+    assert out.iterations == 0 and out.converged and out.residual == 0.0
+    assert np.array_equal(out.x, np.zeros_like(b))
+    x, iterations, converged = linalg._pcg_jacobi(A.indptr, A.indices, A.data, b, np.ones_like(b), 1e-8, 100)
+    assert iterations == 0 and converged and not np.any(x)
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+def test_warm_start_from_exact_solution(preconditioner):
+    A = grid_laplacian(12)
+    b = np.random.default_rng(4).standard_normal(A.shape[0])
+    exact = spla.spsolve(A.tocsc(), b)
+    out = solve_spd(A, b, exact, rtol=1e-8, preconditioner=preconditioner)
+    assert out.iterations <= 1 and out.converged
+    solver = SPDSolver(preconditioner, rtol=1e-8)
+    solver.solve(A, b)
+    assert solver.solve(A, b).iterations <= 1  # warm start from the previous solution
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+def test_identity_rows_keep_their_values(preconditioner):
+    rows = np.arange(3, 144, 5)
+    A = with_identity_rows(grid_laplacian(12), rows)
+    b = np.random.default_rng(5).standard_normal(A.shape[0])
+    out = solve_spd(A, b, rtol=1e-10, preconditioner=preconditioner)
+    assert out.converged
+    np.testing.assert_allclose(out.x[rows], b[rows], rtol=1e-8, atol=1e-8 * np.linalg.norm(b))
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+def test_not_converged_within_maxiter(preconditioner):
+    A = grid_laplacian(30, shift=0.0)
+    b = np.random.default_rng(6).standard_normal(A.shape[0])
+    out = solve_spd(A, b, rtol=1e-14, maxiter=2, preconditioner=preconditioner)
+    assert not out.converged and out.iterations == 2 and out.residual > 1e-14
+
+
+def test_breakdown_on_indefinite_matrix_reports_not_converged():
+    A = sp.csr_matrix(np.diag([1.0, -1.0]))
+    out = solve_spd(A, np.ones(2), preconditioner="none")
+    assert not out.converged
+    with pytest.raises(ValueError, match="positive diagonal"):
+        solve_spd(A, np.ones(2), preconditioner="jacobi")
+
+
+@pytest.mark.parametrize("preconditioner", ["amg", "jacobi"])
+def test_spd_solver_reuses_and_rebuilds(preconditioner):
+    A = grid_laplacian(16)
+    rng = np.random.default_rng(7)
+    solver = SPDSolver(preconditioner, rtol=1e-8)
+    b = rng.standard_normal(A.shape[0])
+    for step in range(6):  # slowly changing matrices and right-hand sides of one size
+        A_step = (A + sp.diags(0.01 * step * A.diagonal())).tocsr()
+        out = solver.solve(A_step, b + 0.01 * step)
+        assert out.converged and out.residual <= 1e-8
+    assert solver.builds == 1
+    small = grid_laplacian(10)
+    assert solver.solve(small, np.ones(small.shape[0])).converged
+    assert solver.builds == 2
+
+
+def test_auto_switches_to_amg_at_threshold(monkeypatch):
+    A = grid_laplacian(10)
+    b = np.ones(A.shape[0])
+    solver = SPDSolver("auto")
+    solver.solve(A, b)
+    assert solver._active == ("amg" if A.shape[0] >= linalg.AUTO_AMG_THRESHOLD else "jacobi")
+    monkeypatch.setattr(linalg, "AUTO_AMG_THRESHOLD", A.shape[0])
+    solver = SPDSolver("auto")
+    out = solver.solve(A, b)
+    assert solver._active == "amg" and out.converged
+
+
+def test_shape_mismatch_raises():
+    with pytest.raises(ValueError, match="shape"):
+        solve_spd(grid_laplacian(4), np.ones(15), preconditioner="jacobi")
+
+
+def test_unknown_preconditioner_lists_valid_names():
+    A = grid_laplacian(4)
+    for call in (lambda: solve_spd(A, np.ones(16), preconditioner="ilu"), lambda: SPDSolver("ilu")):
+        with pytest.raises(ValueError) as err:
+            call()
+        assert "'ilu'" in str(err.value)
+        assert all(name in str(err.value) for name in PRECONDITIONERS)
