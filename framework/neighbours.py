@@ -1,10 +1,13 @@
 """Neighbour search: numba cell lists, CSR pair lists, a Verlet skin so lists are rebuilt only when needed.
 
-A candidate list is built with cutoff ``re_max + skin`` by binning particles into cubic cells of
-that size (cells found by binary search on the sorted cell keys, so a particle far away costs
-nothing but a key). Until some particle has moved more than ``skin / 2`` since that build, the
-pairs of any radius ``re <= re_max`` are the candidates closer than ``re``: filtering is one pass
-over the candidates, rebuilding is one pass over the cells.
+A candidate list is built with cutoff ``re_max + skin`` by binning particles into cells at least
+that size (a dense grid with a counting sort; a binary search on the sorted cell keys when a
+particle far away would make the grid huge). Until some particle has moved more than ``skin / 2``
+since that build, the pairs of any radius ``re <= re_max`` are the candidates closer than ``re``:
+filtering is one pass over the candidates, rebuilding is one pass over the cells.
+
+Periodic axes (``period[a] > 0``, the box [origin, origin + period)) wrap the cells around and
+use the minimum-image distance, so positions need not be wrapped for the search to be right.
 """
 from __future__ import annotations
 
@@ -13,14 +16,21 @@ import numpy as np
 
 
 @nb.njit(cache=True)
-def _cell_keys(x, lo, size, dims):
+def _cell_of(xa, lo, size, dim, periodic):
+    c = int(np.floor((xa - lo) / size))
+    if periodic:
+        c = c % dim
+    return c
+
+
+@nb.njit(cache=True)
+def _cell_keys(x, lo, size, dims, period):
     n, d = x.shape
     keys = np.empty(n, dtype=np.int64)
     for i in range(n):
         k = 0
         for a in range(d):
-            c = int((x[i, a] - lo[a]) / size)
-            k = k * dims[a] + c
+            k = k * dims[a] + _cell_of(x[i, a], lo[a], size[a], dims[a], period[a] > 0.0)
         keys[i] = k
     return keys
 
@@ -32,17 +42,23 @@ def _cell_range(key, sorted_keys, cell_start, dense):
     return (np.searchsorted(sorted_keys, key, side="left"), np.searchsorted(sorted_keys, key, side="right"))
 
 
-@nb.njit(cache=True, parallel=True)
-def _build(x, cutoff, lo, dims, order, sorted_keys, cell_start, dense):
-    """Candidate CSR (indptr, indices) of all pairs closer than cutoff, j != i.
+@nb.njit(cache=True)
+def _image(dx, period):
+    """The minimum-image component of a separation along an axis of the given period (0: none)."""
+    if period > 0.0:
+        return dx - period * np.floor(dx / period + 0.5)
+    return dx
 
-    Cells are found through ``cell_start`` (dense grid, counting sort) or, when the grid would
-    be too large, by binary search on the sorted keys.
-    """
+
+@nb.njit(cache=True, parallel=True)
+def _build(x, cutoff, lo, size, dims, period, order, sorted_keys, cell_start, dense):
+    """Candidate CSR (indptr, indices) of all pairs closer than cutoff, j != i (minimum image)."""
     n, d = x.shape
     ncell_off = 3**d
     counts = np.zeros(n + 1, dtype=np.int64)
     c2 = cutoff * cutoff
+    indptr = counts
+    indices = np.empty(0, dtype=np.int64)
     for fill in range(2):
         if fill == 1:
             indptr = np.cumsum(counts)
@@ -53,9 +69,11 @@ def _build(x, cutoff, lo, dims, order, sorted_keys, cell_start, dense):
             for off in range(ncell_off):
                 key, ok, rem = 0, True, off
                 for a in range(d):
-                    c = int((x[i, a] - lo[a]) / cutoff) + (rem % 3) - 1
+                    c = _cell_of(x[i, a], lo[a], size[a], dims[a], period[a] > 0.0) + (rem % 3) - 1
                     rem //= 3
-                    if c < 0 or c >= dims[a]:
+                    if period[a] > 0.0:
+                        c = c % dims[a]
+                    elif c < 0 or c >= dims[a]:
                         ok = False
                     key = key * dims[a] + c
                 if not ok:
@@ -67,7 +85,7 @@ def _build(x, cutoff, lo, dims, order, sorted_keys, cell_start, dense):
                         continue
                     r2 = 0.0
                     for a in range(d):
-                        dx = x[j, a] - x[i, a]
+                        dx = _image(x[j, a] - x[i, a], period[a])
                         r2 += dx * dx
                     if r2 < c2:
                         if fill == 1:
@@ -79,8 +97,8 @@ def _build(x, cutoff, lo, dims, order, sorted_keys, cell_start, dense):
 
 
 @nb.njit(cache=True, parallel=True)
-def _filter(x, re, cand_ptr, cand_idx):
-    """Pairs closer than re among the candidates: CSR with rij = x_j - x_i and r = |rij|."""
+def _filter(x, re, cand_ptr, cand_idx, period):
+    """Pairs closer than re among the candidates: CSR with rij = x_j - x_i (minimum image), r = |rij|."""
     n, d = x.shape
     re2 = re * re
     counts = np.zeros(n + 1, dtype=np.int64)
@@ -90,7 +108,7 @@ def _filter(x, re, cand_ptr, cand_idx):
             j = cand_idx[k]
             r2 = 0.0
             for a in range(d):
-                dx = x[j, a] - x[i, a]
+                dx = _image(x[j, a] - x[i, a], period[a])
                 r2 += dx * dx
             if r2 < re2:
                 cnt += 1
@@ -106,12 +124,12 @@ def _filter(x, re, cand_ptr, cand_idx):
             j = cand_idx[k]
             r2 = 0.0
             for a in range(d):
-                dx = x[j, a] - x[i, a]
+                dx = _image(x[j, a] - x[i, a], period[a])
                 r2 += dx * dx
             if r2 < re2:
                 indices[pos] = j
                 for a in range(d):
-                    rij[pos, a] = x[j, a] - x[i, a]
+                    rij[pos, a] = _image(x[j, a] - x[i, a], period[a])
                 r[pos] = np.sqrt(r2)
                 pos += 1
     return indptr, indices, rij, r
@@ -130,19 +148,30 @@ def _max_displacement2(x, x_ref):
     return best.max() if n else 0.0
 
 
-def build_candidates(x: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff, as CSR (indptr, indices)."""
+def _periods(period, origin, d):
+    period = np.zeros(d) if period is None else np.asarray(period, dtype=np.float64).reshape(d)
+    origin = np.zeros(d) if origin is None else np.asarray(origin, dtype=np.float64).reshape(d)
+    return period, origin
+
+
+def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     if not np.all(np.isfinite(x)):
         raise ValueError("neighbour search got non-finite positions")
     n, d = x.shape
+    period, origin = _periods(period, origin, d)
     if n == 0:
         return np.zeros(1, np.int64), np.zeros(0, np.int64)
-    lo = x.min(axis=0) - 1e-9 * cutoff
-    dims = (np.floor((x.max(axis=0) - lo) / cutoff).astype(np.int64) + 1)
+    periodic = period > 0
+    if np.any(periodic & (period < 3 * cutoff)):
+        raise ValueError(f"a periodic length {period[periodic].min()} m is shorter than 3 cutoffs ({3 * cutoff} m)")
+    lo = np.where(periodic, origin, x.min(axis=0) - 1e-9 * cutoff)
+    dims = np.where(periodic, np.floor(period / cutoff), np.floor((x.max(axis=0) - lo) / cutoff) + 1).astype(np.int64)
+    size = np.where(periodic, period / np.maximum(dims, 1), cutoff)
     if np.prod(dims.astype(float)) > 2.0**62:
         raise ValueError("particles spread over too many cells: the domain has blown up")
-    keys = _cell_keys(x, lo, cutoff, dims)
+    keys = _cell_keys(x, lo, size, dims, period)
     order = np.argsort(keys, kind="stable").astype(np.int64)
     ncell = int(np.prod(dims.astype(float)))
     dense = ncell <= 8 * n + 1024
@@ -151,7 +180,7 @@ def build_candidates(x: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarr
         np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
     else:  # a sparse cloud (a particle far away): binary search instead of a huge grid
         cell_start = np.zeros(1, dtype=np.int64)
-    return _build(x, cutoff, lo, dims, order, keys[order], cell_start, dense)
+    return _build(x, cutoff, lo, size, dims, period, order, keys[order], cell_start, dense)
 
 
 class NeighbourSearch:
@@ -159,13 +188,15 @@ class NeighbourSearch:
 
     ``skin`` (m) is added to the candidate cutoff; the candidates are rebuilt when the largest
     displacement since the last build exceeds skin/2, which keeps every pair closer than
-    max_radius in the list. ``builds`` counts the rebuilds.
+    max_radius in the list. ``builds`` counts the rebuilds. ``period`` (m per axis, 0 for an open
+    axis) and ``origin`` (m) make axes periodic: the box [origin, origin + period).
     """
 
-    def __init__(self, max_radius: float, skin: float) -> None:
+    def __init__(self, max_radius: float, skin: float, period=None, origin=None) -> None:
         if max_radius <= 0 or skin < 0:
             raise ValueError("max_radius must be > 0 and skin >= 0")
         self.max_radius, self.skin = float(max_radius), float(skin)
+        self.period, self.origin = period, origin
         self.builds = 0
         self._x_ref: np.ndarray | None = None
         self._cand: tuple[np.ndarray, np.ndarray] | None = None
@@ -173,7 +204,7 @@ class NeighbourSearch:
     def _update(self, x: np.ndarray) -> None:
         if (self._x_ref is None or self._x_ref.shape != x.shape
                 or _max_displacement2(x, self._x_ref) > (0.5 * self.skin) ** 2):
-            self._cand = build_candidates(x, self.max_radius + self.skin)
+            self._cand = build_candidates(x, self.max_radius + self.skin, self.period, self.origin)
             self._x_ref = x.copy()
             self.builds += 1
 
@@ -185,4 +216,5 @@ class NeighbourSearch:
         if not np.all(np.isfinite(x)):
             raise ValueError("neighbour search got non-finite positions")
         self._update(x)
-        return _filter(x, float(re), *self._cand)
+        period, _ = _periods(self.period, self.origin, x.shape[1])
+        return _filter(x, float(re), *self._cand, period)

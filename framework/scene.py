@@ -16,7 +16,9 @@ class SceneData:
     gravity: (d,) m/s^2; domain: (lower, upper) corners, m, outside which a particle is lost;
     free_surface: whether the case has one (if not, free-surface detection is skipped);
     lengths: named characteristic lengths (m) that metrics scale by, e.g. ``column_width``;
-    u: initial velocities (N, d) m/s, zero by default.
+    u: initial velocities (N, d) m/s, zero by default;
+    period: per axis the length (m) of a periodic box starting at ``domain[0]``, 0 for an open axis
+    (None: no periodic axis). Particles leaving a periodic box re-enter on the other side.
     """
 
     x: np.ndarray
@@ -27,6 +29,7 @@ class SceneData:
     free_surface: bool = True
     lengths: dict[str, float] = field(default_factory=dict)
     u: np.ndarray | None = None
+    period: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.x = np.ascontiguousarray(self.x, dtype=np.float64)
@@ -34,12 +37,19 @@ class SceneData:
         self.gravity = np.asarray(self.gravity, dtype=np.float64)
         if self.u is None:
             self.u = np.zeros_like(self.x)
+        self.period = np.zeros(self.dim) if self.period is None else np.asarray(self.period, dtype=np.float64)
+        if self.period.shape != (self.dim,) or np.any(self.period < 0):
+            raise ValueError(f"period must give a length >= 0 (m) for each of the {self.dim} axes")
         if self.gravity.shape != (self.dim,):
             raise ValueError(f"gravity must have {self.dim} components, got {self.gravity.shape}")
 
     @property
     def dim(self) -> int:
         return self.x.shape[1]
+
+    @property
+    def periodic(self) -> bool:
+        return bool(np.any(self.period > 0))
 
     @property
     def walls(self) -> bool:

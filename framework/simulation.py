@@ -84,7 +84,7 @@ class Simulation:
         self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
         method.operators.prepare(method.kernel, l0, dim)
         radii = {stage: k * l0 for stage, k in method.radii.items()}
-        self.search = NeighbourSearch(max(radii.values()), skin * l0)
+        self.search = NeighbourSearch(max(radii.values()), skin * l0, scene.period, scene.domain[0])
         self.timer = StageTimer()
         self.ctx = StepContext(self.state, rho=self.rho, dt=self.dt, l0=l0, gravity=scene.gravity,
                                kernel=method.kernel, operators=method.operators, radii=radii, search=self.search,
@@ -143,9 +143,19 @@ class Simulation:
                 st.surface = detector.detect(ctx)
         with timer("pressure"):
             info = self.method.pressure.solve(ctx)
+        if self.scene.periodic:
+            self._wrap()
         st.t += dt
         st.step += 1
         return info
+
+    def _wrap(self) -> None:
+        """Bring particles that left a periodic box back in on the other side."""
+        lo, period = self.scene.domain[0], self.scene.period
+        axes = period > 0
+        x = self.state.x
+        x[:, axes] = lo[axes] + np.mod(x[:, axes] - lo[axes], period[axes])
+        self.ctx.moved()
 
     def _check(self) -> None:
         st = self.state
@@ -153,7 +163,8 @@ class Simulation:
         if np.any(bad):
             self._fail("non-finite values", np.flatnonzero(bad), "positions, velocities and pressures must be finite")
         lo, hi = self.scene.domain
-        out = (st.kind == FLUID) & np.any((st.x < lo) | (st.x > hi), axis=1)
+        open_axes = self.scene.period == 0
+        out = (st.kind == FLUID) & np.any(((st.x < lo) | (st.x > hi))[:, open_axes], axis=1)
         if np.any(out):
             self._fail("particles left the domain", np.flatnonzero(out), f"domain {lo.tolist()} to {hi.tolist()} m")
 

@@ -168,3 +168,37 @@ def test_a_radius_above_the_search_radius_raises():
 def test_invalid_search_parameters_raise(max_radius, skin):
     with pytest.raises(ValueError):
         NeighbourSearch(max_radius, skin)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(0, 300), dim=st.sampled_from([2, 3]), seed=st.integers(0, 2**31 - 1),
+       periodic_axis=st.integers(0, 2))
+def test_periodic_pairs_are_those_of_a_periodic_brute_force_search(n, dim, seed, periodic_axis):
+    """Along a periodic axis the pairs wrap around and rij is the minimum-image separation (exact)."""
+    rng = np.random.default_rng(seed)
+    box = np.array([1.0, 0.6, 0.8][:dim])
+    axis = periodic_axis % dim
+    period = np.zeros(dim)
+    period[axis] = box[axis]
+    x = rng.random((n, dim)) * box
+    x[:, axis] += rng.integers(-2, 3, n) * box[axis]  # unwrapped positions are fine too
+    re = 0.15
+    indptr, indices, rij, r = NeighbourSearch(re, 0.02, period, np.zeros(dim)).pairs(x, re)
+    wrapped = x.copy()
+    wrapped[:, axis] = np.mod(wrapped[:, axis], box[axis])
+    boxsize = np.where(period > 0, period, 1e9)
+    expected = cKDTree(wrapped, boxsize=boxsize).query_pairs(re, output_type="ndarray") if n else np.zeros((0, 2), int)
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    got = set(zip(rows.tolist(), indices.tolist()))
+    want = {(int(a), int(b)) for a, b in expected} | {(int(b), int(a)) for a, b in expected}
+    assert got == want
+    sep = x[indices] - x[rows]
+    sep[:, axis] -= period[axis] * np.floor(sep[:, axis] / period[axis] + 0.5)
+    np.testing.assert_allclose(rij, sep, rtol=0, atol=1e-12)  # the same subtraction, up to round-off
+    np.testing.assert_allclose(r, np.linalg.norm(rij, axis=1), rtol=1e-15, atol=0)
+
+
+def test_a_period_shorter_than_three_cutoffs_is_refused():
+    x = np.random.default_rng(0).random((50, 2))
+    with pytest.raises(ValueError, match="shorter than 3 cutoffs"):
+        NeighbourSearch(0.4, 0.0, [1.0, 0.0], [0.0, 0.0]).pairs(x, 0.4)
