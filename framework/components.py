@@ -101,6 +101,12 @@ class OperatorSet(Component, ABC):
     def viscous_acceleration(self, pairs: Pairs, u: np.ndarray, mu: np.ndarray, rho: float) -> np.ndarray:
         """(1/rho) <div tau>_i, (N, d) m/s^2, for tau = mu(|gamma|) gamma with per-particle mu (Pa s)."""
 
+    def viscous_coefficients(self, pairs: Pairs, mu: np.ndarray, rho: float) -> np.ndarray:
+        """k_ij per pair (1/s) of the linear form (1/rho) <div tau>_i = sum_j k_ij (u_j - u_i) with the
+        viscosity mu (Pa s) frozen: what the implicit (backward Euler) viscous step solves. An
+        operator set without such a form raises NotImplementedError; it then runs explicit only."""
+        raise NotImplementedError(f"operator set {self.name!r} has no implicit viscous form")
+
     def explicit_viscous_limit(self, re: float, nu_max: float) -> float:
         """Largest stable forward-Euler dt (s) of the viscous term for kinematic viscosity nu_max (m^2/s)."""
         return np.inf

@@ -322,3 +322,66 @@ class SPDSolver:
         self._M = _amg(A) if self._active == "amg" else None
         self._size, self._age = A.shape[0], 0
         self.builds += 1
+
+
+@nb.njit(cache=True)
+def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
+    """CSR arrays of A (see :func:`pairwise_matrix`)."""
+    n = indptr.shape[0] - 1
+    m = 0
+    for i in range(n):
+        if row_of[i] >= 0:
+            m += 1
+    rowptr = np.zeros(m + 1, dtype=np.int64)
+    for i in range(n):
+        row = row_of[i]
+        if row < 0:
+            continue
+        cnt = 1
+        if not fixed[i]:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if coef[k] != 0.0 and row_of[j] >= 0 and not fixed[j]:
+                    cnt += 1
+        rowptr[row + 1] = cnt
+    for r in range(m):
+        rowptr[r + 1] += rowptr[r]
+    cols = np.empty(rowptr[m], dtype=np.int64)
+    vals = np.empty(rowptr[m])
+    for i in range(n):
+        row = row_of[i]
+        if row < 0:
+            continue
+        cols[rowptr[row]] = row
+        if fixed[i]:
+            vals[rowptr[row]] = 1.0
+            continue
+        pos = rowptr[row] + 1
+        diag = diag_extra
+        for k in range(indptr[i], indptr[i + 1]):
+            c = coef[k]
+            if c == 0.0:
+                continue
+            diag += c
+            j = indices[k]
+            if row_of[j] >= 0 and not fixed[j]:
+                cols[pos] = row_of[j]
+                vals[pos] = -c
+                pos += 1
+        vals[rowptr[row]] = diag
+    return rowptr, cols, vals
+
+
+def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp.csr_matrix:
+    """The SPD matrix of a pairwise-difference operator, sum_j c_ij (phi_j - phi_i), negated.
+
+    On the rows ``row_of[i] >= 0`` (numbered 0..m-1): A_ii = diagonal + sum_j c_ij and
+    A_ij = -c_ij between free rows. A ``fixed`` row (a Dirichlet value, phi_i = 0) is an identity
+    row and its column is dropped from the other rows, so A stays symmetric and keeps one size.
+    Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped.
+    """
+    rowptr, cols, vals = _pairwise_csr(indptr, indices, coef, row_of, fixed, float(diagonal))
+    m = rowptr.shape[0] - 1
+    A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
+    A.sort_indices()
+    return A

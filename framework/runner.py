@@ -32,7 +32,7 @@ def build_method(spec: MethodSpec, registry: Registry) -> Method:
     """Instantiate the components of a method spec."""
     return Method(spec.label, spec.kernel.create(registry), spec.operators.create(registry),
                   spec.free_surface.create(registry) if spec.free_surface is not None else None,
-                  spec.pressure.create(registry), dict(spec.radii))
+                  spec.pressure.create(registry), dict(spec.radii), spec.viscous_step)
 
 
 def case_key(method: str, spacing: float) -> str:
@@ -83,7 +83,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
             "components": {k: getattr(spec, k).label() for k in ("kernel", "operators", "pressure")}
             | {"free_surface": spec.free_surface.label() if spec.free_surface else None,
                "rheology": study.fluid.rheology.label(), "scene": study.scene.label()},
-            "radii": spec.radii, "particles": counts}
+            "radii": spec.radii, "viscous_step": spec.viscous_step, "particles": counts}
     write_json(folder / "case.json", meta)
     result = sim.run(progress)
     series = {k: np.asarray(v) for k, v in result.series.items()}

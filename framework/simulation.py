@@ -3,7 +3,9 @@
 One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves projection SPH):
 
 1. ``strain_rate``  (only if the rheology needs it) |gamma| from the velocity gradient of u^n, then mu
-2. ``viscous``      (only if the viscosity is non-zero) a_visc = (1/rho) div tau at x^n
+2. ``viscous``      (only if the viscosity is non-zero) a_visc = (1/rho) div tau at x^n; with an
+                    implicit viscous step instead (I/dt - K) u* = u^n/dt + g, K_ij = k_ij the
+                    operator set's linear viscous form with mu lagged (backward Euler, CG)
 3. ``predict``      u* = u^n + dt (a_visc + g), x* = x^n + dt u*   (fluid particles)
 4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity
 5. ``free_surface`` (only if the scene has a free surface) flags at x*
@@ -23,6 +25,7 @@ import numpy as np
 from .components import FreeSurfaceDetector, Kernel, OperatorSet, PressureSolver, Rheology
 from .context import StageTimer, StepContext
 from .errors import SimulationError
+from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
 from .state import FLUID, State
@@ -38,6 +41,11 @@ class Method:
     free_surface: FreeSurfaceDetector | None
     pressure: PressureSolver
     radii: dict[str, float]
+    viscous_step: str = "explicit"
+
+    def __post_init__(self) -> None:
+        if self.viscous_step not in ("explicit", "implicit"):
+            raise ValueError(f"viscous_step must be 'explicit' or 'implicit', got {self.viscous_step!r}")
 
 
 def shear_rate_magnitude(grad_u: np.ndarray) -> np.ndarray:
@@ -95,6 +103,11 @@ class Simulation:
         self.moving_walls = bool(np.any(self.state.u[~fluid] != 0.0))
         self.state.mu = rheology.viscosity(np.zeros(self.state.n))
         self.stages = self._assemble()
+        if method.viscous_step == "implicit":
+            if type(method.operators).viscous_coefficients is OperatorSet.viscous_coefficients:
+                raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
+                                 "(viscous_coefficients): use viscous_step: explicit")
+            self._viscous_solvers = [SPDSolver("auto", rtol=1e-10) for _ in range(dim)]
 
     def _timed_pairs(self, x, re):
         with self.timer("neighbours"):
@@ -125,10 +138,14 @@ class Simulation:
             pairs = ctx.pairs("operators")
             with timer("strain_rate"):
                 st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.gradient(pairs, st.u)))
+        implicit = "viscous" in self.stages and self.method.viscous_step == "implicit"
         if "viscous" in self.stages:
             pairs = ctx.pairs("operators")
             with timer("viscous"):
-                acc += ops.viscous_acceleration(pairs, st.u, st.mu, self.rho)
+                if implicit:
+                    self._implicit_viscous(pairs, dt, fluid)
+                else:
+                    acc += ops.viscous_acceleration(pairs, st.u, st.mu, self.rho)
         with timer("predict"):
             acc[fluid] += self.scene.gravity
             st.u[fluid] += dt * acc[fluid]
@@ -148,6 +165,24 @@ class Simulation:
         st.t += dt
         st.step += 1
         return info
+
+    def _implicit_viscous(self, pairs, dt: float, fluid: np.ndarray) -> None:
+        """Backward Euler for the viscous term: (I/dt + A) u = u^n/dt + (wall terms), A the negated K."""
+        st = self.state
+        k = self.method.operators.viscous_coefficients(pairs, st.mu, self.rho)
+        row_of = np.full(st.n, -1, dtype=np.int64)
+        row_of[fluid] = np.arange(int(fluid.sum()))
+        with self.timer("viscous_assembly"):
+            A = pairwise_matrix(pairs.indptr, pairs.indices, k, row_of, np.zeros(st.n, dtype=bool), 1.0 / dt)
+            rhs = st.u[fluid] / dt
+            if self.moving_walls:  # moving walls enter through their known velocity
+                rows = pairs.rows()
+                known = fluid[rows] & ~fluid[pairs.indices] & (k != 0)
+                np.add.at(rhs, row_of[rows[known]], k[known, None] * st.u[pairs.indices[known]])
+        with self.timer("viscous_solve"):
+            for a in range(st.dim):
+                res = self._viscous_solvers[a].solve(A, np.ascontiguousarray(rhs[:, a]))
+                st.u[fluid, a] = res.x
 
     def _wrap(self) -> None:
         """Bring particles that left a periodic box back in on the other side."""

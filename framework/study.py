@@ -61,6 +61,7 @@ class MethodSpec:
     free_surface: ComponentSpec | None
     pressure: ComponentSpec
     radii: dict[str, float]
+    viscous_step: str = "explicit"
 
 
 @dataclass(frozen=True)
@@ -332,6 +333,9 @@ def _study_model(registry: Registry) -> type[BaseModel]:
         free_surface: component("free_surface", optional=True) = Field(None, description="free-surface detection")
         pressure: component("pressure") = Field(description="pressure equation and correction")
         radii: Radii = Field(default_factory=Radii, description="re/l0 per stage; missing stages take the default")
+        viscous_step: Literal["explicit", "implicit"] = param(
+            "explicit", unit="1", description="viscous term by forward Euler, or by backward Euler as a sparse "
+            "linear system with the viscosity lagged from the previous step")
 
     class Fluid(_Strict):
         density: float = param(..., unit="kg/m^3", description="fluid density", gt=0)
@@ -407,7 +411,8 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
     t = m.time
     time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
                     t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)))
-    methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump())
+    methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump(),
+                                  x.viscous_step)
                for label, x in m.methods.items()}
     return Study(name=m.name, description=m.description, path=base_dir / Path(file).name, base_dir=base_dir,
                  output=Path(os.path.normpath(base_dir / (m.output or f"results/{m.name}"))), scene=m.scene,

@@ -33,7 +33,7 @@ import scipy.sparse as sp
 
 import mpsph
 from mpsph.lattice_constants import lattice_constants
-from mpsph.linalg import SPDSolver
+from mpsph.linalg import SPDSolver, pairwise_matrix
 
 DUMMY, FLUID = mpsph.DUMMY, mpsph.FLUID
 
@@ -224,6 +224,25 @@ def _viscous(indptr, indices, w, kind, u, mu, coef, harmonic):
     return out
 
 
+@nb.njit(cache=True, parallel=True)
+def _viscous_coefficients(indptr, indices, w, kind, mu, coef, harmonic):
+    out = np.zeros(indices.shape[0])
+    for i in nb.prange(indptr.shape[0] - 1):
+        if kind[i] == 2:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            if harmonic:
+                s = mu[i] + mu[j]
+                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
+            else:
+                mij = 0.5 * (mu[i] + mu[j])
+            out[k] = coef * mij * w[k]
+    return out
+
+
 @nb.njit(cache=True)
 def _skip_dummy(indptr, indices, kind, c):
     """The coefficients with every pair that has a dummy end (i or j) set to 0."""
@@ -305,6 +324,11 @@ class MPSOperators(mpsph.OperatorSet):
         return _viscous(pairs.indptr, pairs.indices, pairs.w, pairs.kind, u, mu,
                         self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
 
+    def viscous_coefficients(self, pairs, mu, rho):
+        """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u."""
+        return _viscous_coefficients(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu,
+                                     self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
+
     def explicit_viscous_limit(self, re, nu_max):
         """Forward-Euler bound dt <= 2 / (nu_max |lambda_max|) of the MPS Laplacian on the lattice.
 
@@ -336,59 +360,6 @@ class MPSOperators(mpsph.OperatorSet):
 
 
 # ----------------------------------------------------------------------------- pressure solve
-
-@nb.njit(cache=True)
-def _assemble(indptr, indices, coef, row_of, dirichlet, diag_extra):
-    """CSR of A = -(lap) + diag_extra I on the rows ``row_of[i] >= 0``.
-
-    A_ii = sum_j c_ij + diag_extra and A_ij = -c_ij between unknown rows; a Dirichlet row
-    (p_i = 0) is the identity row and its column is dropped from the other rows, so A stays
-    symmetric and keeps one size for the whole run.
-    """
-    n = indptr.shape[0] - 1
-    m = 0
-    for i in range(n):
-        if row_of[i] >= 0:
-            m += 1
-    rowptr = np.zeros(m + 1, dtype=np.int64)
-    for i in range(n):
-        row = row_of[i]
-        if row < 0:
-            continue
-        cnt = 1
-        if not dirichlet[i]:
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if coef[k] != 0.0 and row_of[j] >= 0 and not dirichlet[j]:
-                    cnt += 1
-        rowptr[row + 1] = cnt
-    for r in range(m):
-        rowptr[r + 1] += rowptr[r]
-    cols = np.empty(rowptr[m], dtype=np.int64)
-    vals = np.empty(rowptr[m])
-    for i in range(n):
-        row = row_of[i]
-        if row < 0:
-            continue
-        cols[rowptr[row]] = row
-        if dirichlet[i]:
-            vals[rowptr[row]] = 1.0
-            continue
-        pos = rowptr[row] + 1
-        diag = diag_extra
-        for k in range(indptr[i], indptr[i + 1]):
-            c = coef[k]
-            if c == 0.0:
-                continue
-            diag += c
-            j = indices[k]
-            if row_of[j] >= 0 and not dirichlet[j]:
-                cols[pos] = row_of[j]
-                vals[pos] = -c
-                pos += 1
-        vals[rowptr[row]] = diag
-    return rowptr, cols, vals
-
 
 @nb.njit(cache=True)
 def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
@@ -470,11 +441,9 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         row_of[rows] = np.arange(int(rows.sum()))
         coef = ops.laplacian_coefficients(lap_pairs)
         with ctx.timer("pressure_assembly"):
-            rowptr, cols, vals = _assemble(lap_pairs.indptr, lap_pairs.indices, coef, row_of, st.surface,
-                                           rho * prm.compressibility / dt**2)
-            m = rowptr.shape[0] - 1
-            A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
-            A.sort_indices()
+            A = pairwise_matrix(lap_pairs.indptr, lap_pairs.indices, coef, row_of, st.surface,
+                                rho * prm.compressibility / dt**2)
+            m = A.shape[0]
             rhs = np.where(st.surface, 0.0, -b)[rows]  # A p = -b: A is the negated Laplacian
         with ctx.timer("pressure_solve"):
             res = self._solver.solve(A, rhs)

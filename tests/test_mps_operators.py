@@ -21,7 +21,8 @@ from mpsph.lattice_constants import lattice_offsets
 from mpsph.neighbours import NeighbourSearch
 from mpsph.scene import lattice
 from mpsph.state import DUMMY, FLUID, WALL
-from mpsph_plugins.mps_koshizuka_oka_1996 import MPSOperators, MPSWeight, _assemble
+from mpsph.linalg import pairwise_matrix
+from mpsph_plugins.mps_koshizuka_oka_1996 import MPSOperators, MPSWeight
 
 KERNEL = MPSWeight()
 RADII = (2.1, 3.1, 4.1)  # effective radius re in units of l0
@@ -375,9 +376,7 @@ def ppe_setup(l0=0.01, re_l0=3.1, side=12):
 
 
 def assemble(pairs, c, row_of, dirichlet, diag_extra):
-    rowptr, cols, vals = _assemble(pairs.indptr, pairs.indices, c, row_of, dirichlet, float(diag_extra))
-    m = rowptr.shape[0] - 1
-    return sp.csr_matrix((vals, cols, rowptr), shape=(m, m)).toarray()
+    return pairwise_matrix(pairs.indptr, pairs.indices, c, row_of, dirichlet, float(diag_extra)).toarray()
 
 
 @FAST
