@@ -181,7 +181,8 @@ class Scene(Component, ABC):
 @dataclass
 class CaseInfo:
     """What a metric knows of the case it measures: method label, spacing l0 (m), the scene,
-    the fluid density (kg/m^3), the end time (s) and the study file's folder (for reference data)."""
+    the fluid density (kg/m^3), the end time (s), the study file's folder (for reference data)
+    and the fluid's rheology (for analytical references)."""
 
     method: str
     spacing: float
@@ -189,6 +190,7 @@ class CaseInfo:
     density: float
     end: float
     base_dir: Any
+    rheology: Any = None
 
 
 class Metric(Component, ABC):

@@ -88,7 +88,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     result = sim.run(progress)
     series = {k: np.asarray(v) for k, v in result.series.items()}
     atomic_write_text(folder / "series.csv", _series_csv(result.series))
-    info = CaseInfo(method_label, spacing, scene, study.fluid.density, study.time.end, study.base_dir)
+    info = CaseInfo(method_label, spacing, scene, study.fluid.density, study.time.end, study.base_dir, rheology)
     values: dict[str, Any] = {}
     for m in metrics:
         try:

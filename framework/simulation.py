@@ -15,11 +15,13 @@ The stages that ran are recorded in :attr:`Simulation.stages`.
 """
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from .components import FreeSurfaceDetector, Kernel, OperatorSet, PressureSolver, Rheology
@@ -29,6 +31,22 @@ from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
 from .state import FLUID, State
+
+
+#: Below this many particles a run uses one numba thread: the parallel regions of a step are too
+#: short to pay for waking a second thread, and spinning threads collapse when another process
+#: holds the cores (measured here: one neighbour filter of 4,896 particles took 36 ms on 2 threads
+#: beside another job, 5 ms on 1 thread, 0.7 ms on 2 idle cores). ``MPSPH_THREADS`` overrides it.
+SERIAL_BELOW = 20_000
+
+
+def threads_for(n_particles: int) -> int:
+    """Numba threads for a run of n particles: MPSPH_THREADS if set, else 1 below SERIAL_BELOW."""
+    env = os.environ.get("MPSPH_THREADS")
+    available = numba.config.NUMBA_NUM_THREADS
+    if env:
+        return max(1, min(int(env), available))
+    return 1 if n_particles < SERIAL_BELOW else available
 
 
 @dataclass
@@ -217,6 +235,14 @@ class Simulation:
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: Callable[[float, float, int], None] | None = None) -> RunResult:
+        threads = numba.get_num_threads()
+        numba.set_num_threads(threads_for(self.state.n))
+        try:
+            return self._run(progress)
+        finally:
+            numba.set_num_threads(threads)
+
+    def _run(self, progress: Callable[[float, float, int], None] | None) -> RunResult:
         st = self.state
         series: dict[str, list[float]] = {"t": []}
         samples = [k * self.sample_interval for k in range(int(np.floor(self.end / self.sample_interval + 1e-9)) + 1)]

@@ -19,7 +19,9 @@ Pressure Poisson equation (projection; the 2014 Koshizuka-lab textbook code for 
     <lap p>_i - (rho c / dt^2) p_i = (rho/dt) <div u*>_i - gamma (rho/dt^2) (n*_i - n0)/n0   (mixed)
 the second being the mixed source of Tanaka & Masunaga 2010 (J. Comput. Phys. 229), c the
 compressibility (1/Pa) of Ikeda et al. 2001 and gamma the relaxation. p = 0 on free-surface
-particles (Dirichlet); fluid and wall particles are unknowns. The matrix is symmetric positive
+particles (Dirichlet); fluid and wall particles are unknowns. Without any free-surface particle
+(a closed domain) p is defined up to a constant: the source's mean is removed and the pressure
+shifted so that its minimum is 0. The matrix is symmetric positive
 definite and solved by CG with an AMG preconditioner, warm-started from the last pressure.
 Correction: u^{n+1} = u* - dt (1/rho) <grad p>, r^{n+1} = r* + dt (u^{n+1} - u*).
 """
@@ -445,10 +447,15 @@ class MPSPressurePoisson(mpsph.PressureSolver):
                                 rho * prm.compressibility / dt**2)
             m = A.shape[0]
             rhs = np.where(st.surface, 0.0, -b)[rows]  # A p = -b: A is the negated Laplacian
+            closed = not st.surface[rows].any()
+            if closed:  # no Dirichlet row: p is defined up to a constant; make the system consistent
+                rhs -= rhs.mean()
         with ctx.timer("pressure_solve"):
             res = self._solver.solve(A, rhs)
         p = np.zeros(st.n)
         p[rows] = res.x
+        if closed:  # the pressure level of a closed domain is arbitrary: set its minimum to 0
+            p[rows] -= res.x.min()
         if prm.clip_negative:
             np.maximum(p, 0.0, out=p)
         st.p = p
