@@ -79,3 +79,18 @@ def test_walls_that_do_not_move_are_not_moved():
     walls = scene.kind != mpsph.FLUID
     assert "wall_motion" not in sim.stages
     assert np.array_equal(result.state.x[walls], scene.x[walls])
+
+
+def test_a_lifting_gate_moves_with_its_speed():
+    """The optional gate of the dam break: wall particles at x = a that rise at gate_speed."""
+    from mpsph_plugins.scene_dam_break import DamBreak
+
+    scene = DamBreak(column_width=0.05, column_height=0.1, tank_length=0.2, gate_speed=0.5).build(0.005)
+    gate = (scene.kind != mpsph.FLUID) & (scene.u[:, 1] == 0.5)
+    assert gate.any() and np.all(scene.x[gate, 0] > 0.05)
+    sim = _sim(scene, Newtonian())
+    result = sim.run()
+    assert "wall_motion" in sim.stages
+    np.testing.assert_allclose(result.state.x[gate, 1] - scene.x[gate, 1], 0.5 * 5e-3, rtol=1e-12)  # x += dt u
+    fixed = (scene.kind != mpsph.FLUID) & ~gate
+    assert np.array_equal(result.state.x[fixed], scene.x[fixed])
