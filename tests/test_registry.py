@@ -89,7 +89,7 @@ def test_loading_the_builtins_keeps_the_public_lattice_function():
 
 def test_a_blocked_plugin_is_not_loaded():
     third_party = plugin("wendland_plugin", mpsph_kernels=[fake(mpsph.Kernel, "wendland")])
-    reg = Registry(blocked=[MPS_PLUGIN], plugins=[third_party])
+    reg = Registry(blocked=[MPS_PLUGIN, "sph_cubic_spline"], plugins=[third_party])
     assert MPS_PLUGIN in reg.blocked
     assert "mps" not in reg.names("kernel") and "mps" not in reg.names("operators")
     assert "mps_ppe" not in reg.names("pressure")
@@ -101,7 +101,7 @@ def test_a_blocked_plugin_is_not_loaded():
 
 
 def test_blocking_with_no_kernel_left_says_so():
-    reg = Registry(blocked=[MPS_PLUGIN])
+    reg = Registry(blocked=[MPS_PLUGIN, "sph_cubic_spline"])  # the two built-in kernel plugins
     with pytest.raises(PluginError, match="unknown kernel 'mps'; nothing is valid here"):
         reg.get("kernel", "mps")
 
@@ -212,7 +212,7 @@ def test_a_third_party_component_with_units_is_accepted():
         order: int = param(2, unit="1", description="smoothness order", ge=0)
 
     reg = Registry(plugins=[plugin("wendland_plugin", mpsph_kernels=[fake(mpsph.Kernel, "wendland", WendlandParams)])])
-    assert reg.names("kernel") == ["mps", "wendland"]
+    assert "wendland" in reg.names("kernel") and "mps" in reg.names("kernel")
     [info] = reg.parameters("kernel", "wendland")
     assert (info.name, info.unit, info.default) == ("order", "1", 2)
     assert reg.create("kernel", "wendland", order=4).params.order == 4

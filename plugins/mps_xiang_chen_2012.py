@@ -1,0 +1,433 @@
+"""MPS with SPH-kernel operators and the SPH divergence of the stress: Xiang & Chen 2012.
+
+Xiang H., Chen B., "An improved MPS method for non-Newtonian free-surface flows" (in Chinese),
+7th National Conference on Fluid Mechanics, Guilin 2012, CSTAM 2012-B03-0022; equations (4)-(13)
+(../shared/REFERENCE.md section 1). The method keeps the MPS projection and operators
+(Koshizuka & Oka 1996) but evaluates them with the SPH cubic spline (eq. 5, the plugin
+``sph_cubic_spline``; any kernel works) and discretises the stress with the SPH divergence.
+
+Operators on the pairs of one radius re (r_ij = x_j - x_i, d the dimension, w_ij the operator
+weight, n0 and lambda its values on the initial square/cubic lattice for that re):
+- number density     n_i = sum_{j != i} W_ij with the method's kernel W (all kinds, dummies too);
+                     n0 of the kernel is :meth:`~XiangChenOperators.reference_density`
+- gradient           <grad phi>_i = (d/n0) sum_j (phi_j - phi_i) r_ij w_ij / |r_ij|^2, for a vector
+                     field [i, a, b] = d u_b/d x_a; rows of FLUID and WALL particles
+- pressure gradient  (1/rho) times the same, with phi_i replaced by the neighbourhood minimum
+                     (Koshizuka, Nobe & Oka 1998) if ``gradient_correction = "minimum"``; FLUID rows
+- divergence         <div u>_i = (d/n0) sum_j (u_j - u_i) . r_ij w_ij / |r_ij|^2; FLUID and WALL rows
+- Laplacian          <lap phi>_i = (2d/(lambda n0)) sum_j (phi_j - phi_i) w_ij; FLUID and WALL rows
+- viscous term       eq. (8)-(10): with grad_i W_ij = (dW/dr) (x_i - x_j)/|x_i - x_j| = -W'_ij r_ij/r_ij,
+                         <div tau>_i = sum_j (tau_i + tau_j) . grad_i W_ij / S_i,
+                         S_i = sum_j W_ij (+ W(0) with ``self_term``),
+                     tau_i = mu_i gamma_i, gamma = G + G^T, G the MPS gradient of u above (eq. 10, the
+                     same form in 3D); acceleration <div tau>_i / rho on FLUID rows.
+Dummy particles count in the number density and in S_i (both are number densities) and nowhere
+else: no sum of a gradient, divergence, Laplacian or stress takes a dummy neighbour. Pairs at
+zero distance (coincident particles) are skipped by the gradient-type sums.
+
+The open points of the paper, as parameters:
+- ``self_term`` (default True): eq. (8) comes from eq. (6) with rho_i = sum_j m_j W_ij (eq. 7),
+  the SPH density, which includes j = i; then S_i = 1/V_i, the reciprocal particle volume, and on
+  a square lattice l0^2 S_i = 1.000 to 1.004 (h = 1.0 to 1.55 l0). Without it S_i is short by
+  W(0) = 10/(7 pi h^2), 19% of 1/l0^2 at re = 3.1 l0, and every viscous force is 23% too large
+  (the Poiseuille test measures both). A kernel without a finite W(0) (the MPS weight) needs
+  ``self_term = False``.
+- ``gradient_weight`` (default "kernel"): the weight w of the MPS gradient, divergence and
+  Laplacian. "kernel" is the method's kernel (the cubic spline in the study: "an MPS method based
+  on the SPH kernel", the paper's conclusion), "mps" is re/r - 1 of classic MPS (eq. 4) whatever
+  the kernel; n0 and lambda are computed for the weight chosen. The number density and eq. (8)
+  always use the kernel.
+- ``gradient_correction`` (default "minimum"): the pressure gradient relative to the neighbourhood
+  minimum (1998, keeps every pair force repulsive) or to p_i ("none").
+- ``wall_stress`` (default "gradient"): how a WALL particle gets its tau. "gradient": the same MPS
+  gradient at the wall particle with its own (prescribed, usually zero) velocity over its fluid
+  and wall neighbours, and its own mu (the core's strain-rate stage gives a wall mu from that
+  same gradient); "zero": tau = 0 on walls, so walls only enter through tau_i of the fluid
+  particle. On the steady plane Poiseuille flow between walls (H = 20 l0, re = 3.1 l0, constant mu)
+  the centreline speed is 1.28 times the exact one with "gradient" and 6.6 times with "zero"
+  (classic MPS: 1.14). Both leave an odd-even oscillation in the rows next to a wall: eq. (10) and
+  eq. (8) are first differences, and their composition hardly sees a row-alternating profile.
+
+Properties measured on lattices (tests/test_xiang_chen.py):
+- For constant mu a Fourier mode u = u_hat exp(i k.x) of the infinite lattice is an eigenvector,
+  with eigenvalues -(nu/S)(g.s) (shear) and -2 (nu/S)(g.s) (compression), g(k) = (d/n0)
+  sum_j w_j r_j sin(k.r_j)/r_j^2 and s(k) = -sum_j W'_j r_j sin(k.r_j)/r_j. The checkerboard
+  k = (pi, pi)/l0 is a null mode (g = s = 0), unlike the MPS Laplacian for which it is the
+  stiffest one. The stiffest mode is near k = 0.28 (pi, pi)/l0: inside the lattice forward Euler
+  is stable for dt <= S/(nu max g.s) = 1.687 l0^2/nu (2D, re = 3.1 l0, defaults).
+- A free surface is stiffer (S_i is smaller there): over free square patches of 2 to 8 particles a
+  side the bound falls to 1.526 l0^2/nu (side 5); larger patches (2D up to 11, 3D up to 6 a side)
+  were never more than 0.4% stiffer than the scanned ones. :meth:`~XiangChenOperators.explicit_viscous_limit`
+  returns the smaller bound. In l0^2/nu (inside the lattice / with a free surface), defaults:
+      2D  re = 2.1 l0: 0.849 / 0.839    3.1 l0: 1.687 / 1.526    4.1 l0: 2.862 / 2.563
+      3D  re = 2.1 l0: 0.783 / 0.686    3.1 l0: 1.632 / 1.496    4.1 l0: 2.827 / 2.716
+  i.e. dt nu/h^2 = 0.61 to 0.76 (h = re/2): the usual SPH bound 0.125 h^2/nu is five times too
+  strict for this operator. Without the self term the free-surface bound drops to 0.956 l0^2/nu
+  (2D, 3.1 l0), a further reason for the default.
+- g.s is slightly negative near k = (0.43 pi, pi)/l0 (the sign of s flips there, g's does not):
+  those modes grow, at a rate up to 2.4e-3 nu/l0^2 (2D, re = 3.1 l0; 1.8e-3 at 4.1 l0, none at
+  2.1 l0), 500 times slower than the stiffest mode decays, whatever dt is
+  (:meth:`XiangChenOperators.viscous_spectrum`). For the seed's nu_0 = 0.058 m^2/s at l0 = 0.01 m
+  that is an e-folding time of 0.7 s.
+- eq. (8) is antisymmetric pair by pair only before the division by S_i: sum_i S_i a_i = 0 to
+  round-off for any cloud, but sum_i m a_i = 0 only where S is uniform (periodic lattice); on a
+  jittered cloud with free edges the imbalance is about 1% of sum_i |m a_i|.
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+import numba as nb
+import numpy as np
+
+import mpsph
+from mpsph.lattice_constants import lattice_constants, lattice_offsets
+
+FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
+
+
+# ----------------------------------------------------------------------------- numba kernels
+
+@nb.njit(cache=True, parallel=True)
+def _mps_weight(r, re):
+    """w = re/r - 1 for 0 < r < re (eq. 4), else 0."""
+    w = np.zeros_like(r)
+    for k in nb.prange(r.size):
+        if 0.0 < r[k] < re:
+            w[k] = re / r[k] - 1.0
+    return w
+
+
+@nb.njit(cache=True, parallel=True)
+def _number_density(indptr, w):
+    n = indptr.shape[0] - 1
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += w[k]
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient(indptr, indices, rij, r, w, kind, phi, coef, use_min, wall_rows):
+    """(d/n0) sum_j (phi_j - base_i) (x) r_ij w_ij / r_ij^2 for phi (N, m): out[i, a, b] = d phi_b / d x_a."""
+    n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
+    out = np.zeros((n, d, m))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        base = phi[i].copy()
+        if use_min:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] != 2:
+                    for b in range(m):
+                        base[b] = min(base[b], phi[j, b])
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            f = coef * w[k] / (r[k] * r[k])
+            for a in range(d):
+                for b in range(m):
+                    out[i, a, b] += f * rij[k, a] * (phi[j, b] - base[b])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _divergence(indptr, indices, rij, r, w, kind, u, coef):
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            dot = 0.0
+            for a in range(d):
+                dot += (u[j, a] - u[i, a]) * rij[k, a]
+            s += dot * w[k] / (r[k] * r[k])
+        out[i] = coef * s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _laplacian(indptr, indices, w, kind, phi, coef):
+    n, m = indptr.shape[0] - 1, phi.shape[1]
+    out = np.zeros((n, m))
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            for b in range(m):
+                out[i, b] += coef * w[k] * (phi[j, b] - phi[i, b])
+    return out
+
+
+@nb.njit(cache=True)
+def _skip_dummy(indptr, indices, kind, c):
+    """The coefficients with every pair that has a dummy end (i or j) set to 0."""
+    out = c.copy()
+    for i in range(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if kind[i] == 2 or kind[indices[k]] == 2:
+                out[k] = 0.0
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
+    """coef * sum_j (tau_i + tau_j) . grad_i W_ij / (self_w + sum_j W_ij) on FLUID rows (eq. 8)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros((n, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        den = self_w
+        acc = np.zeros(d)
+        for k in range(indptr[i], indptr[i + 1]):
+            den += w[k]
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            f = -dw[k] / r[k]  # grad_i W_ij = f * r_ij, r_ij = x_j - x_i
+            for a in range(d):
+                g = f * rij[k, a]
+                for b in range(d):
+                    acc[b] += (tau[i, a, b] + tau[j, a, b]) * g
+        if den > 0.0:
+            for b in range(d):
+                out[i, b] = coef * acc[b] / den
+    return out
+
+
+# ----------------------------------------------------------------------------- the operator set
+
+class XiangChenOperators(mpsph.OperatorSet):
+    """MPS operators with the method's kernel and the SPH stress divergence of Xiang & Chen 2012 (eq. 8)."""
+
+    name = "xiang_chen"
+
+    class Params(mpsph.Params):
+        self_term: bool = mpsph.param(
+            True, unit="1", description="include j = i (W(0)) in sum_j W_ij of eq. (8), the SPH density convention")
+        gradient_weight: Literal["kernel", "mps"] = mpsph.param(
+            "kernel", unit="1", description="weight of the MPS gradient, divergence and Laplacian: the method's "
+            "kernel or re/r - 1 (eq. 4)")
+        gradient_correction: Literal["minimum", "none"] = mpsph.param(
+            "minimum", unit="1", description="pressure gradient relative to the neighbourhood minimum (1998) or to p_i")
+        wall_stress: Literal["gradient", "zero"] = mpsph.param(
+            "gradient", unit="1", description="tau of WALL particles: mu gamma from the MPS gradient at the wall "
+            "(its own velocity), or 0")
+
+    def prepare(self, kernel, l0, dim):
+        super().prepare(kernel, l0, dim)
+        self._constants: dict[tuple[str, float], tuple[float, float]] = {}
+        self._spectra: dict[float, tuple[float, float]] = {}
+        self._patches: dict[float, tuple[float, int]] = {}
+        if self.params.self_term:
+            w0 = self.self_weight(2.0 * l0)
+            if not (np.isfinite(w0) and w0 > 0.0):
+                raise mpsph.MpsphError(
+                    f"operators 'xiang_chen': self_term needs a kernel finite and positive at r = 0, and "
+                    f"kernel '{kernel.name}' gives W(0) = {w0}; set self_term: false or use a kernel such as "
+                    f"cubic_spline")
+
+    # ------------------------------------------------------------------ weights and constants
+    def self_weight(self, re: float) -> float:
+        """W(0) of the kernel (1/m^dim): its ``self_weight(re, dim)`` if it has one, else weight(0)."""
+        own = getattr(self.kernel, "self_weight", None)
+        if own is not None:
+            return float(own(re, self.dim))
+        return float(self.kernel.weight(np.zeros(1), re, self.dim)[0])
+
+    def operator_weight(self, r: np.ndarray, re: float) -> np.ndarray:
+        """w(r) of the gradient, divergence and Laplacian (``gradient_weight``)."""
+        r = np.asarray(r, dtype=np.float64)
+        if self.params.gradient_weight == "mps":
+            return _mps_weight(r, float(re))
+        return self.kernel.weight(r, re, self.dim)
+
+    def _pair_weight(self, pairs):
+        return pairs.w if self.params.gradient_weight == "kernel" else _mps_weight(pairs.r, float(pairs.re))
+
+    def constants(self, re: float, weight: str | None = None) -> tuple[float, float]:
+        """(n0, lambda) of the initial lattice for radius re; lambda in m^2. ``weight`` is "operator"
+        (default, the weight of the gradient and Laplacian) or "kernel" (the number density's)."""
+        weight = weight or "operator"
+        key = (weight, re)
+        c = self._constants.get(key)
+        if c is None:
+            fn = (lambda r: self.kernel.weight(r, re, self.dim)) if weight == "kernel" else \
+                (lambda r: self.operator_weight(r, re))
+            c = lattice_constants(fn, self.l0, re, self.dim)
+            self._constants[key] = c
+        return c
+
+    def _gradient_coef(self, re):
+        return self.dim / self.constants(re)[0]
+
+    def _laplacian_coef(self, re):
+        n0, lam = self.constants(re)
+        return 2.0 * self.dim / (lam * n0)
+
+    # ------------------------------------------------------------------ MPS operators
+    def number_density(self, pairs):
+        return _number_density(pairs.indptr, pairs.w)
+
+    def reference_density(self, re):
+        return self.constants(re, "kernel")[0]
+
+    def gradient(self, pairs, phi):
+        phi = np.asarray(phi, dtype=np.float64)
+        field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
+        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
+                        field, self._gradient_coef(pairs.re), False, True)
+        return out[:, :, 0] if phi.ndim == 1 else out
+
+    def divergence(self, pairs, u):
+        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
+                           np.ascontiguousarray(u, dtype=np.float64), self._gradient_coef(pairs.re))
+
+    def laplacian(self, pairs, phi):
+        phi = np.asarray(phi, dtype=np.float64)
+        out = _laplacian(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind,
+                         np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), self._laplacian_coef(pairs.re))
+        return out.reshape(phi.shape)
+
+    def laplacian_coefficients(self, pairs):
+        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind,
+                           self._laplacian_coef(pairs.re) * self._pair_weight(pairs))
+
+    def pressure_gradient(self, pairs, p, rho):
+        p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
+        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
+                        p, self._gradient_coef(pairs.re) / rho, self.params.gradient_correction == "minimum", False)
+        return out[:, :, 0]
+
+    # ------------------------------------------------------------------ stress
+    def stress(self, pairs, u, mu) -> np.ndarray:
+        """tau_i = mu_i (G_i + G_i^T), (N, d, d) Pa, G the MPS gradient of u (eq. 10); 0 on dummies
+        and, with ``wall_stress = "zero"``, on walls."""
+        grad = self.gradient(pairs, np.asarray(u, dtype=np.float64))
+        mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
+        tau = mu[:, None, None] * (grad + np.swapaxes(grad, 1, 2))
+        if self.params.wall_stress == "zero":
+            tau[pairs.kind == WALL] = 0.0
+        return np.ascontiguousarray(tau)
+
+    def viscous_acceleration(self, pairs, u, mu, rho):
+        tau = self.stress(pairs, u, mu)
+        self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
+        return _stress_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw, pairs.kind,
+                                  tau, self_w, 1.0 / rho)
+
+    # ------------------------------------------------------------------ time step
+    def viscous_spectrum(self, re: float) -> tuple[float, float]:
+        """(decay, growth): the largest decay rate and the largest growth rate (1/m^2, per unit nu) of the
+        constant-viscosity operator u -> (1/rho) <div tau> on the infinite lattice.
+
+        Fourier analysis (module docstring): the eigenvalues are -(g.s)/S and -2 (g.s)/S per unit nu;
+        g.s is maximised and minimised over the Brillouin zone [0, pi/l0]^d (it is even in each
+        component of k) on a grid, then refined with L-BFGS-B.
+        """
+        got = self._spectra.get(re)
+        if got is not None:
+            return got
+        from scipy.optimize import minimize
+
+        l0, d = self.l0, self.dim
+        off = lattice_offsets(l0, re, d)
+        r = np.linalg.norm(off, axis=1)
+        wg = self.operator_weight(r, re)
+        a_g = (d / np.sum(wg)) * wg[:, None] * off / r[:, None] ** 2          # g(k) = sin(k.r) @ a_g, 1/m
+        a_s = -self.kernel.derivative(r, re, d)[:, None] * off / r[:, None]   # s(k) = sin(k.r) @ a_s
+        S = float(np.sum(self.kernel.weight(r, re, d))) + (self.self_weight(re) if self.params.self_term else 0.0)
+        kx = off / l0  # k in units of 1/l0
+
+        def gs(k):
+            sn = np.sin(np.atleast_2d(k) @ kx.T)
+            return np.sum((sn @ a_g) * (sn @ a_s), axis=1)
+
+        axis = np.linspace(0.0, np.pi, 61 if d == 2 else 25)
+        grid = np.stack(np.meshgrid(*[axis] * d, indexing="ij"), axis=-1).reshape(-1, d)
+        values = gs(grid)
+        bounds = [(0.0, np.pi)] * d
+        hi = minimize(lambda k: -gs(k)[0], grid[np.argmax(values)], bounds=bounds, method="L-BFGS-B")
+        lo = minimize(lambda k: gs(k)[0], grid[np.argmin(values)], bounds=bounds, method="L-BFGS-B")
+        gs_max = max(-float(hi.fun), float(values.max()))
+        gs_min = min(float(lo.fun), float(values.min()))
+        got = (2.0 * gs_max / S, max(-2.0 * gs_min / S, 0.0))
+        self._spectra[re] = got
+        return got
+
+    def jacobian(self, pairs) -> np.ndarray:
+        """The dense matrix J (1/m^2) of u -> viscous_acceleration(pairs, u, mu = 1, rho = 1) on the FLUID
+        particles of ``pairs`` (the others held at u = 0), ordered (particle, component): per unit nu."""
+        d = pairs.rij.shape[1]
+        fluid = np.flatnonzero(pairs.kind == FLUID)
+        n = pairs.n_particles
+        mu = np.ones(n)
+        J = np.zeros((fluid.size * d, fluid.size * d))
+        u = np.zeros((n, d))
+        for c in range(fluid.size * d):
+            p, b = fluid[c // d], c % d
+            u[p, b] = 1.0
+            J[:, c] = self.viscous_acceleration(pairs, u, mu, 1.0)[fluid].ravel()
+            u[p, b] = 0.0
+        return J
+
+    def free_patch_limit(self, re: float) -> tuple[float, int]:
+        """(dt nu, side): the forward-Euler bound (m^2) of the stiffest free square (cubic) lattice patch of
+        2 to 8 (2D) or 2 to 4 (3D) particles a side, and that side.
+
+        A free surface lowers S_i, so eq. (8) is stiffer there than inside the lattice. Each patch's
+        operator is measured with :meth:`jacobian`; an eigenvalue lambda (per unit nu) with a negative real
+        part is stable for dt nu <= -2 Re(lambda)/|lambda|^2 (eigenvalues with Re >= 0 grow for any dt).
+        """
+        from mpsph.neighbours import NeighbourSearch
+
+        got = self._patches.get(re)
+        if got is not None:
+            return got
+        l0, d = self.l0, self.dim
+        best = (np.inf, 0)
+        for side in range(2, 9) if d == 2 else range(2, 5):
+            x = mpsph.lattice(np.zeros(d), np.full(d, side * l0), l0)
+            indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
+            pairs = mpsph.Pairs(re, indptr, indices, rij, r, self.kernel.weight(r, re, d),
+                                self.kernel.derivative(r, re, d), np.zeros(len(x), np.int8))
+            ev = np.linalg.eigvals(self.jacobian(pairs))
+            ev = ev[ev.real < 0.0]
+            if ev.size:
+                bound = float(np.min(-2.0 * ev.real / np.abs(ev) ** 2))
+                if bound < best[0]:
+                    best = (bound, side)
+        self._patches[re] = best
+        return best
+
+    def explicit_viscous_limit(self, re, nu_max):
+        """Forward-Euler bound of eq. (8) for kinematic viscosity nu_max (m^2/s), s.
+
+        The smaller of 2/(nu_max |lambda_max|) inside the lattice (:meth:`viscous_spectrum`) and the bound
+        of free lattice patches (:meth:`free_patch_limit`). 2D, re = 3.1 l0, defaults: 1.687 l0^2/nu inside,
+        1.526 l0^2/nu at a free surface (patch of side 5): 1.526 l0^2/nu = 0.635 h^2/nu, five times the
+        usual 0.125 h^2/nu. The slow growth of the modes with g.s < 0 does not depend on dt.
+        """
+        if nu_max <= 0:
+            return np.inf
+        inside = 2.0 / self.viscous_spectrum(re)[0]
+        return min(inside, self.free_patch_limit(re)[0]) / nu_max
+
+
+@mpsph.hookimpl
+def mpsph_operator_sets():
+    return [XiangChenOperators]
