@@ -78,18 +78,29 @@ class FrontPosition(mpsph.Metric):
         return out
 
     def compare(self, cases):
-        """Largest relative difference of Z(T) (T <= max_time) between successive resolutions."""
+        """Relative difference of Z(T) between successive resolutions: the largest over every sample
+        with T <= max_time (``max_rel_diff``) and over the data points (``data_max_rel_diff``)."""
         rows = []
         for coarse, fine in zip(cases, cases[1:]):
             Tc, Zc = self.dimensionless(coarse["series"], coarse["info"].scene)
             Tf, Zf = self.dimensionless(fine["series"], fine["info"].scene)
-            grid = Tf[(Tf <= min(self.params.max_time, Tc[-1], Tf[-1]) + 1e-12)]
+            t_end = min(self.params.max_time, Tc[-1], Tf[-1]) + 1e-12
+            grid = Tf[Tf <= t_end]
             diff = np.abs(np.interp(grid, Tc, Zc) - np.interp(grid, Tf, Zf)) / np.interp(grid, Tf, Zf)
-            rows.append({"spacing": coarse["spacing"], "finer_spacing": fine["spacing"],
-                         "max_rel_diff": float(np.max(diff)) if diff.size else float("nan")})
+            row = {"spacing": coarse["spacing"], "finer_spacing": fine["spacing"],
+                   "max_rel_diff": float(np.max(diff)) if diff.size else float("nan"),
+                   "at_T": float(grid[np.argmax(diff)]) if diff.size else float("nan")}
+            if self.params.reference is not None:
+                T_ref, _ = self._reference(fine["info"].base_dir)
+                T_ref = T_ref[T_ref <= t_end]
+                zf = np.interp(T_ref, Tf, Zf)
+                row["data_max_rel_diff"] = float(np.max(np.abs(np.interp(T_ref, Tc, Zc) - zf) / zf)) if T_ref.size else float("nan")
+            rows.append(row)
         out = {"front_convergence": rows}
         if rows:
             out["front_finest_pair_max_rel_diff"] = rows[-1]["max_rel_diff"]
+            if "data_max_rel_diff" in rows[-1]:
+                out["front_finest_pair_data_max_rel_diff"] = rows[-1]["data_max_rel_diff"]
         return out
 
     def plot(self, cases, path):

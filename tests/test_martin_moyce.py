@@ -49,3 +49,25 @@ def test_martin_moyce_study(registry, tmp_path):
     finest = result.comparison["classic_mps"]["front_finest_pair_max_rel_diff"]
     print(f"two finest resolutions differ by at most {finest:.4f}")
     assert finest < 0.02
+
+
+def test_compare_reports_the_difference_between_resolutions(registry):
+    """Two synthetic front histories 1% apart give a 1% difference, at every sample and at the data."""
+    import numpy as np
+
+    from mpsph import CaseInfo
+    from mpsph_plugins.metric_front_position import FrontPosition
+    from mpsph_plugins.scene_dam_break import DamBreak
+
+    from conftest import STUDIES
+
+    scene = DamBreak().build(0.0057)
+    a = scene.lengths["column_width"]
+    t = np.linspace(0.0, 0.2, 81)
+    z = a * (1 + 20 * t**2)
+    metric = FrontPosition(reference="data/martin_moyce_1952.csv")
+    cases = [{"spacing": s, "series": {"t": t, "front": z * f}, "info": CaseInfo("m", s, scene, 1000.0, 0.2, STUDIES)}
+             for s, f in ((0.0057, 1.01), (0.00285, 1.0))]
+    out = metric.compare(cases)
+    assert out["front_finest_pair_max_rel_diff"] == pytest.approx(0.01, rel=1e-9)  # interpolation is exact here
+    assert out["front_finest_pair_data_max_rel_diff"] == pytest.approx(0.01, rel=1e-9)
