@@ -205,24 +205,17 @@ def _laplacian(indptr, indices, w, kind, phi, coef):
 
 
 @nb.njit(cache=True, parallel=True)
-def _viscous(indptr, indices, w, kind, u, mu, coef, harmonic):
+def _apply_pairwise(indptr, indices, kind, k, u):
+    """sum_j k_ij (u_j - u_i) on the fluid rows (zero elsewhere)."""
     n, d = u.shape
     out = np.zeros((n, d))
     for i in nb.prange(n):
         if kind[i] != 0:
             continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            if harmonic:
-                s = mu[i] + mu[j]
-                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
-            else:
-                mij = 0.5 * (mu[i] + mu[j])
-            f = coef * mij * w[k]
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
             for a in range(d):
-                out[i, a] += f * (u[j, a] - u[i, a])
+                out[i, a] += k[p] * (u[j, a] - u[i, a])
     return out
 
 
@@ -323,8 +316,7 @@ class MPSOperators(mpsph.OperatorSet):
                                 np.asarray(p, dtype=np.float64), self.dim / (n0 * rho), use_min)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
-        return _viscous(pairs.indptr, pairs.indices, pairs.w, pairs.kind, u, mu,
-                        self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
+        return _apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
 
     def viscous_coefficients(self, pairs, mu, rho):
         """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u."""
