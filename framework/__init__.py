@@ -5,7 +5,7 @@ The core defines the interfaces (:class:`Kernel`, :class:`OperatorSet`, :class:`
 loop, neighbour search, metrics and output; the methods themselves come from plugins.
 """
 from .components import (Component, FreeSurfaceDetector, Kernel, Metric, OperatorSet, PressureSolver,
-                         Rheology, Scene, SolveInfo, CaseInfo)
+                         Rheology, Scene, SolveInfo, CaseInfo, time_tag)
 from .errors import MpsphError, PluginError, SimulationError, StudyError
 from .hookspecs import hookimpl
 from .params import Params, param
@@ -14,5 +14,5 @@ from .state import DUMMY, FLUID, WALL, Pairs, State
 
 __version__ = "0.1.0"
 __all__ = ["Component", "FreeSurfaceDetector", "Kernel", "Metric", "OperatorSet", "PressureSolver",
-           "Rheology", "Scene", "SolveInfo", "CaseInfo", "MpsphError", "PluginError", "SimulationError", "StudyError",
+           "Rheology", "Scene", "SolveInfo", "CaseInfo", "time_tag", "MpsphError", "PluginError", "SimulationError", "StudyError",
            "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State"]

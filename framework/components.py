@@ -8,7 +8,7 @@ free-surface detection -> pressure solve and correction.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -181,8 +181,10 @@ class Scene(Component, ABC):
 @dataclass
 class CaseInfo:
     """What a metric knows of the case it measures: method label, spacing l0 (m), the scene,
-    the fluid density (kg/m^3), the end time (s), the study file's folder (for reference data)
-    and the fluid's rheology (for analytical references)."""
+    the fluid density (kg/m^3), the end time (s), the study file's folder (for reference data),
+    the fluid's rheology (for analytical references) and ``records``: what this metric's
+    :meth:`Metric.sample_arrays` returned, by time (s), for each of its :meth:`Metric.sample_times`
+    the run reached."""
 
     method: str
     spacing: float
@@ -191,21 +193,40 @@ class CaseInfo:
     end: float
     base_dir: Any
     rheology: Any = None
+    records: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
+def time_tag(t: float) -> str:
+    """A time (s) as it appears in summary keys and file names: ``0.37s`` (``%g`` format)."""
+    return f"{float(t):g}s"
 
 
 class Metric(Component, ABC):
     """A quantity sampled during a run and compared with a reference after it.
 
-    ``sample`` returns named scalars at one instant (recorded with the time ``t`` as a series);
-    ``evaluate`` turns one case's series into summary numbers (errors against the reference);
-    ``compare`` summarises the cases of one method across resolutions (convergence), and ``plot``
-    draws all cases of a study into one PNG. Names of the numbers should start with the metric's.
+    ``sample`` returns named scalars at one instant (recorded with the time ``t`` as a series,
+    every sampling interval of the study); a metric that needs the state at given instants
+    declares them with ``sample_times``: the time loop then steps to each exactly and calls
+    ``sample_arrays``, whose arrays reach ``evaluate``, ``compare`` and ``plot`` as
+    ``info.records[t]``. ``evaluate`` turns one case's series into summary numbers (errors against
+    the reference); ``compare`` summarises the cases of one method across resolutions
+    (convergence), and ``plot`` draws all cases of a study (every method and resolution) into one
+    PNG. Names of the numbers should start with the metric's.
     """
 
     kind = "metric"
 
     @abstractmethod
     def sample(self, state: State, scene: SceneData) -> dict[str, float]: ...
+
+    def sample_times(self) -> tuple[float, ...]:
+        """Instants (s) at which the core calls :meth:`sample_arrays`; those after the end time are
+        never reached. None by default."""
+        return ()
+
+    def sample_arrays(self, state: State, scene: SceneData) -> dict[str, np.ndarray]:
+        """Named arrays of the state at one of :meth:`sample_times` (stored as ``info.records[t]``)."""
+        return {}
 
     def evaluate(self, series: dict[str, np.ndarray], case: CaseInfo) -> dict[str, Any]:
         return {}

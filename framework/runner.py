@@ -6,22 +6,27 @@ Layout of a study's output folder::
     <out>/comparison.json               cross-resolution numbers per method and metric
     <out>/report.md, <out>/*.png        a table and the metrics' figures
     <out>/<method>/l0=<spacing>/        particles_*.vtu + particles.pvd (ParaView), series.csv,
-                                        case.json (configuration, stages that ran, diagnosis)
+                                        case.json (configuration, stages that ran, diagnosis),
+                                        <field>_<t>s.png per snapshot if the study asks for figures
 
-A case that fails keeps its output so far and its diagnosis; the other cases go on.
+A case that fails keeps its output so far and its diagnosis; the other cases go on. The figures
+need matplotlib (the extra ``plot``); without it they are skipped with one warning.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .components import CaseInfo, Metric
-from .output import SnapshotWriter, atomic_write_text, write_json, write_summary
+from . import figures as snapshot_figures
+from .components import CaseInfo, Metric, time_tag
+from .output import SnapshotWriter, _atomic, atomic_write_text, write_json, write_summary
 from .registry import Registry, default_registry
 from .simulation import Method, Simulation
 from .state import KIND_NAMES, State
@@ -32,7 +37,8 @@ def build_method(spec: MethodSpec, registry: Registry) -> Method:
     """Instantiate the components of a method spec."""
     return Method(spec.label, spec.kernel.create(registry), spec.operators.create(registry),
                   spec.free_surface.create(registry) if spec.free_surface is not None else None,
-                  spec.pressure.create(registry), dict(spec.radii), spec.viscous_step)
+                  spec.pressure.create(registry), dict(spec.radii), spec.viscous_step,
+                  spec.wall_velocity)
 
 
 def case_key(method: str, spacing: float) -> str:
@@ -52,18 +58,45 @@ def _series_csv(series: dict[str, list[float]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+MISSING_MATPLOTLIB = ("matplotlib is not installed (pip install 'mpsph[plot]'): the figures "
+                      "(snapshot pictures and metric plots) are skipped")
+
+
 @dataclass
 class CaseOutcome:
-    """A finished (or failed) case: its summary row, its metric series and its CaseInfo."""
+    """A finished (or failed) case: its summary row, its metric series, its CaseInfo and, per metric
+    of the study (in order), the arrays it recorded at its sample times (``records[i][t]``)."""
 
     row: dict[str, Any]
     series: dict[str, np.ndarray]
     info: CaseInfo
+    records: list[dict[float, dict[str, np.ndarray]]] = field(default_factory=list)
+
+    def info_for(self, index: int) -> CaseInfo:
+        """The CaseInfo the study's metric number ``index`` sees: with its own records."""
+        return dataclasses.replace(self.info, records=self.records[index]) if index < len(self.records) else self.info
+
+
+def _draw_snapshots(study: Study, method_label: str, spacing: float, folder: Path,
+                    files: list[tuple[float, Path]]) -> tuple[list[str], list[str]]:
+    """<field>_<t>s.png for every snapshot and field the study asks for: (files written, errors)."""
+    written, errors = [], []
+    for t, vtu in files:
+        for name in study.figures:
+            png = folder / f"{name}_{time_tag(t)}.png"
+            try:
+                _atomic(png, lambda tmp: snapshot_figures.snapshot_figure(vtu, name, tmp, time=t, method=method_label,
+                                                                          spacing=spacing))
+                written.append(png.name)
+            except Exception as exc:  # a picture that cannot be drawn must not hide the run
+                errors.append(f"{png.name}: {type(exc).__name__}: {exc}")
+    return written, errors
 
 
 def run_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry,
-             progress: Callable[[float, float, int], None] | None = None) -> CaseOutcome:
-    """Run one method at one spacing l0 (m) and write its outputs under ``out``."""
+             progress: Callable[[float, float, int], None] | None = None, figures: bool = True) -> CaseOutcome:
+    """Run one method at one spacing l0 (m) and write its outputs under ``out``; ``figures=False``
+    skips the snapshot pictures the study asks for."""
     spec = study.methods[method_label]
     folder = out / case_key(method_label, spacing)
     folder.mkdir(parents=True, exist_ok=True)
@@ -72,27 +105,36 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     rheology = study.fluid.rheology.create(registry)
     metrics: list[Metric] = [m.create(registry) for m in study.metrics]
     writer = SnapshotWriter(folder)
+    wanted = [{float(t) for t in m.sample_times()} for m in metrics]
+    records: list[dict[float, dict[str, np.ndarray]]] = [{} for _ in metrics]
+
+    def recorder(t: float, st: State) -> None:
+        for m, times, rec in zip(metrics, wanted, records):
+            if t in times:
+                rec[t] = {k: np.array(v, copy=True) for k, v in m.sample_arrays(st, scene).items()}
+
     sim = Simulation(scene, density=study.fluid.density, rheology=rheology, method=method,
                      dt=study.time.dt, end=study.time.end, cfl=study.time.cfl,
                      sample_interval=study.time.samples, snapshot_times=study.time.snapshots,
                      sampler=lambda st: {k: v for m in metrics for k, v in m.sample(st, scene).items()},
-                     writer=lambda t, st: writer.write(t, st.x, _fields(st)))
+                     writer=lambda t, st: writer.write(t, st.x, _fields(st)),
+                     record_times=tuple(sorted(set().union(*wanted))), recorder=recorder)
     counts = scene.counts()
     meta = {"case": case_key(method_label, spacing), "study": study.name, "method": method_label,
             "spacing": spacing, "dim": scene.dim, "stages": sim.stages, "status": "running",
             "components": {k: getattr(spec, k).label() for k in ("kernel", "operators", "pressure")}
             | {"free_surface": spec.free_surface.label() if spec.free_surface else None,
                "rheology": study.fluid.rheology.label(), "scene": study.scene.label()},
-            "radii": spec.radii, "viscous_step": spec.viscous_step, "particles": counts}
+            "radii": spec.radii, "viscous_step": spec.viscous_step, "wall_velocity": spec.wall_velocity, "particles": counts}
     write_json(folder / "case.json", meta)
     result = sim.run(progress)
     series = {k: np.asarray(v) for k, v in result.series.items()}
     atomic_write_text(folder / "series.csv", _series_csv(result.series))
     info = CaseInfo(method_label, spacing, scene, study.fluid.density, study.time.end, study.base_dir, rheology)
     values: dict[str, Any] = {}
-    for m in metrics:
+    for m, rec in zip(metrics, records):
         try:
-            values.update(m.evaluate(series, info))
+            values.update(m.evaluate(series, dataclasses.replace(info, records=rec)))
         except Exception as exc:  # a metric that cannot evaluate a failed run must not hide the run
             values[f"{m.name}_error"] = f"{type(exc).__name__}: {exc}"
     n_total = sum(counts.values())
@@ -105,8 +147,15 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     meta.update(status=result.status, diagnosis=result.diagnosis, steps=result.steps,
                 wall_seconds=result.wall_seconds, stage_seconds=result.stage_seconds, solver=result.solver,
                 metrics=values, snapshots=[[t, str(p.name)] for t, p in writer.files])
+    if study.figures and figures:
+        if snapshot_figures.available():
+            meta["figures"], errors = _draw_snapshots(study, method_label, spacing, folder, writer.files)
+            if errors:
+                meta["figure_errors"] = errors
+        else:
+            warnings.warn(MISSING_MATPLOTLIB, RuntimeWarning, stacklevel=2)
     write_json(folder / "case.json", meta)
-    return CaseOutcome(row, series, info)
+    return CaseOutcome(row, series, info, records)
 
 
 @dataclass
@@ -136,26 +185,29 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
     outcomes: list[CaseOutcome] = []
     from .progress import StudyProgress
 
+    plotting = snapshot_figures.available()
+    if not plotting:
+        warnings.warn(MISSING_MATPLOTLIB, RuntimeWarning, stacklevel=2)
     with StudyProgress(len(jobs), quiet=quiet) as bar:
         for method_label, spacing in jobs:
             task = bar.case(case_key(method_label, spacing), study.time.end)
-            outcomes.append(run_case(study, method_label, spacing, out, registry, task.update))
+            outcomes.append(run_case(study, method_label, spacing, out, registry, task.update, figures=plotting))
             task.done(outcomes[-1].row)
             write_summary(out, [o.row for o in outcomes])
     rows = [o.row for o in outcomes]
     comparison = _compare(study, registry, outcomes)
     write_json(out / "comparison.json", comparison)
-    figures = _plot(study, registry, outcomes, out)
+    figures = _plot(study, registry, outcomes, out) if plotting else []
     atomic_write_text(out / "report.md", _report(study, rows, comparison, figures, out))
     return StudyResult(rows, comparison, out, figures)
 
 
 def _compare(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> dict[str, Any]:
     comparison: dict[str, Any] = {}
-    for spec in study.metrics:
+    for index, spec in enumerate(study.metrics):
         metric = spec.create(registry)
         for method in study.methods:
-            cases = [{"spacing": o.info.spacing, "series": o.series, "info": o.info} for o in outcomes
+            cases = [{"spacing": o.info.spacing, "series": o.series, "info": o.info_for(index)} for o in outcomes
                      if o.info.method == method and o.row["status"] == "finished"]
             if len(cases) >= 2:
                 comparison.setdefault(method, {}).update(metric.compare(cases))
@@ -163,10 +215,12 @@ def _compare(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> d
 
 
 def _plot(study: Study, registry: Registry, outcomes: list[CaseOutcome], out: Path) -> list[Path]:
+    """One figure per metric, each with every case of the study (all methods, all resolutions)."""
     figures = []
-    cases = [{"method": o.info.method, "spacing": o.info.spacing, "series": o.series, "info": o.info}
-             for o in outcomes if len(o.series.get("t", ())) > 1]
-    for spec in study.metrics:
+    drawn = [o for o in outcomes if len(o.series.get("t", ())) > 1]
+    for index, spec in enumerate(study.metrics):
+        cases = [{"method": o.info.method, "spacing": o.info.spacing, "series": o.series, "info": o.info_for(index)}
+                 for o in drawn]
         path = spec.create(registry).plot(cases, out / f"{spec.name}.png")
         if path is not None:
             figures.append(Path(path))

@@ -18,7 +18,9 @@ class SceneData:
     lengths: named characteristic lengths (m) that metrics scale by, e.g. ``column_width``;
     u: initial velocities (N, d) m/s, zero by default;
     period: per axis the length (m) of a periodic box starting at ``domain[0]``, 0 for an open axis
-    (None: no periodic axis). Particles leaving a periodic box re-enter on the other side.
+    (None: no periodic axis). Particles leaving a periodic box re-enter on the other side;
+    surface: (N, d) m, for each solid particle the nearest point of the solid surface (NaN for
+    fluid; see :func:`mpsph.walls.box_surface`), needed by the ``mirror`` wall treatment.
     """
 
     x: np.ndarray
@@ -30,6 +32,7 @@ class SceneData:
     lengths: dict[str, float] = field(default_factory=dict)
     u: np.ndarray | None = None
     period: np.ndarray | None = None
+    surface: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.x = np.ascontiguousarray(self.x, dtype=np.float64)
@@ -40,6 +43,10 @@ class SceneData:
         self.period = np.zeros(self.dim) if self.period is None else np.asarray(self.period, dtype=np.float64)
         if self.period.shape != (self.dim,) or np.any(self.period < 0):
             raise ValueError(f"period must give a length >= 0 (m) for each of the {self.dim} axes")
+        if self.surface is not None:
+            self.surface = np.asarray(self.surface, dtype=np.float64)
+            if self.surface.shape != self.x.shape:
+                raise ValueError(f"surface must have the shape of x {self.x.shape}, got {self.surface.shape}")
         if self.gravity.shape != (self.dim,):
             raise ValueError(f"gravity must have {self.dim} components, got {self.gravity.shape}")
 

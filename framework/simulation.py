@@ -5,7 +5,8 @@ One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves proje
 1. ``strain_rate``  (only if the rheology needs it) |gamma| from the velocity gradient of u^n, then mu
 2. ``viscous``      (only if the viscosity is non-zero) a_visc = (1/rho) div tau at x^n; with an
                     implicit viscous step instead (I/dt - K) u* = u^n/dt + g, K_ij = k_ij the
-                    operator set's linear viscous form with mu lagged (backward Euler, CG)
+                    operator set's linear viscous form with mu lagged (backward Euler, CG); walls
+                    enter as ``Method.wall_velocity`` says (no_slip, mirror, free_slip: mpsph.walls)
 3. ``predict``      u* = u^n + dt (a_visc + g), x* = x^n + dt u*   (fluid particles)
 4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity
 5. ``free_surface`` (only if the scene has a free surface) flags at x*
@@ -18,7 +19,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numba
@@ -31,6 +32,7 @@ from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
 from .state import FLUID, State
+from .walls import TREATMENTS, ghost_velocities, viscous_kinds
 
 
 #: Below this many particles a run uses one numba thread: the parallel regions of a step are too
@@ -60,10 +62,13 @@ class Method:
     pressure: PressureSolver
     radii: dict[str, float]
     viscous_step: str = "explicit"
+    wall_velocity: str = "no_slip"
 
     def __post_init__(self) -> None:
         if self.viscous_step not in ("explicit", "implicit"):
             raise ValueError(f"viscous_step must be 'explicit' or 'implicit', got {self.viscous_step!r}")
+        if self.wall_velocity not in TREATMENTS:
+            raise ValueError(f"wall_velocity must be one of {', '.join(TREATMENTS)}, got {self.wall_velocity!r}")
 
 
 def shear_rate_magnitude(grad_u: np.ndarray) -> np.ndarray:
@@ -94,18 +99,22 @@ class Simulation:
 
     ``dt`` is the time step (s), capped at ``cfl * l0 / u_max`` if ``cfl`` is given; ``end`` the
     end time (s); metrics are sampled every ``sample_interval`` s, snapshots written at
-    ``snapshot_times`` (s) through ``writer(t, state)``. ``skin`` is the neighbour-list skin in l0.
+    ``snapshot_times`` (s) through ``writer(t, state)``, and ``recorder(t, state)`` called at
+    ``record_times`` (s; those after ``end`` are dropped), each reached exactly by the time loop.
+    ``skin`` is the neighbour-list skin in l0.
     """
 
     def __init__(self, scene: SceneData, *, density: float, rheology: Rheology, method: Method,
                  dt: float, end: float, cfl: float | None = None, sample_interval: float | None = None,
                  snapshot_times: tuple[float, ...] = (), sampler: Callable[[State], dict[str, float]] | None = None,
-                 writer: Callable[[float, State], None] | None = None, skin: float = 0.3) -> None:
+                 writer: Callable[[float, State], None] | None = None, record_times: tuple[float, ...] = (),
+                 recorder: Callable[[float, State], None] | None = None, skin: float = 0.3) -> None:
         self.scene, self.rho, self.rheology, self.method = scene, float(density), rheology, method
         self.dt, self.end, self.cfl = float(dt), float(end), cfl
         self.sample_interval = float(sample_interval or end / 100)
         self.snapshot_times = sorted(float(t) for t in snapshot_times)
-        self.sampler, self.writer = sampler, writer
+        self.record_times = sorted({float(t) for t in record_times if 0.0 <= float(t) <= self.end})
+        self.sampler, self.writer, self.recorder = sampler, writer, recorder
         l0, dim = scene.l0, scene.dim
         self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
         method.operators.prepare(method.kernel, l0, dim)
@@ -120,6 +129,10 @@ class Simulation:
         fluid = self.state.kind == FLUID
         self.moving_walls = bool(np.any(self.state.u[~fluid] != 0.0))
         self.state.mu = rheology.viscosity(np.zeros(self.state.n))
+        self.surface = None if scene.surface is None else scene.surface.copy()
+        if method.wall_velocity == "mirror" and self.surface is None and scene.walls:
+            raise ValueError("wall_velocity 'mirror' needs the scene's wall surface points (SceneData.surface); "
+                             "this scene gives none: use no_slip or free_slip")
         self.stages = self._assemble()
         if method.viscous_step == "implicit":
             if type(method.operators).viscous_coefficients is OperatorSet.viscous_coefficients:
@@ -146,30 +159,45 @@ class Simulation:
         return stages
 
     # ------------------------------------------------------------------ one step
+    def _viscous_view(self, pairs):
+        """The pairs and velocities the strain-rate and viscous stages see (:mod:`mpsph.walls`)."""
+        st, treatment = self.state, self.method.wall_velocity
+        if treatment == "no_slip" or not self.scene.walls:
+            return pairs, st.u
+        view = replace(pairs, kind=viscous_kinds(pairs.kind, treatment))
+        if treatment == "free_slip":
+            return view, st.u
+        with self.timer("wall_velocity"):
+            u = ghost_velocities(st.x, st.u, st.kind, self.surface, self.scene.l0, self.scene.period,
+                                 self.scene.domain[0])
+        return view, u
+
     def step(self, dt: float) -> Any:
         st, ctx, ops, timer = self.state, self.ctx, self.method.operators, self.timer
         ctx.dt = dt
         ctx.previous = (st.x.copy(), st.u.copy())
         fluid = st.kind == FLUID
         acc = np.zeros_like(st.u)
+        if "viscous" in self.stages:
+            pairs, u_seen = self._viscous_view(ctx.pairs("operators"))
         if "strain_rate" in self.stages:
-            pairs = ctx.pairs("operators")
             with timer("strain_rate"):
-                st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.gradient(pairs, st.u)))
+                st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.gradient(pairs, u_seen)))
         implicit = "viscous" in self.stages and self.method.viscous_step == "implicit"
         if "viscous" in self.stages:
-            pairs = ctx.pairs("operators")
             with timer("viscous"):
                 if implicit:
-                    self._implicit_viscous(pairs, dt, fluid)
+                    self._implicit_viscous(pairs, u_seen, dt, fluid)
                 else:
-                    acc += ops.viscous_acceleration(pairs, st.u, st.mu, self.rho)
+                    acc += ops.viscous_acceleration(pairs, u_seen, st.mu, self.rho)
         with timer("predict"):
             acc[fluid] += self.scene.gravity
             st.u[fluid] += dt * acc[fluid]
             st.x[fluid] += dt * st.u[fluid]
             if self.moving_walls:
                 st.x[~fluid] += dt * st.u[~fluid]
+                if self.surface is not None:
+                    self.surface[~fluid] += dt * st.u[~fluid]
             ctx.moved()
         if "free_surface" in self.stages:
             detector = self.method.free_surface
@@ -184,8 +212,9 @@ class Simulation:
         st.step += 1
         return info
 
-    def _implicit_viscous(self, pairs, dt: float, fluid: np.ndarray) -> None:
-        """Backward Euler for the viscous term: (I/dt + A) u = u^n/dt + (wall terms), A the negated K."""
+    def _implicit_viscous(self, pairs, u_seen: np.ndarray, dt: float, fluid: np.ndarray) -> None:
+        """Backward Euler for the viscous term: (I/dt + A) u = u^n/dt + (wall terms), A the negated K;
+        the walls enter with the velocities ``u_seen`` of the wall treatment (ghosts lagged from u^n)."""
         st = self.state
         k = self.method.operators.viscous_coefficients(pairs, st.mu, self.rho)
         row_of = np.full(st.n, -1, dtype=np.int64)
@@ -193,10 +222,10 @@ class Simulation:
         with self.timer("viscous_assembly"):
             A = pairwise_matrix(pairs.indptr, pairs.indices, k, row_of, np.zeros(st.n, dtype=bool), 1.0 / dt)
             rhs = st.u[fluid] / dt
-            if self.moving_walls:  # moving walls enter through their known velocity
+            if self.moving_walls or self.method.wall_velocity == "mirror":  # walls enter with a known velocity
                 rows = pairs.rows()
                 known = fluid[rows] & ~fluid[pairs.indices] & (k != 0)
-                np.add.at(rhs, row_of[rows[known]], k[known, None] * st.u[pairs.indices[known]])
+                np.add.at(rhs, row_of[rows[known]], k[known, None] * u_seen[pairs.indices[known]])
         with self.timer("viscous_solve"):
             for a in range(st.dim):
                 res = self._viscous_solvers[a].solve(A, np.ascontiguousarray(rhs[:, a]))
@@ -246,8 +275,8 @@ class Simulation:
         st = self.state
         series: dict[str, list[float]] = {"t": []}
         samples = [k * self.sample_interval for k in range(int(np.floor(self.end / self.sample_interval + 1e-9)) + 1)]
-        events = sorted(set(samples) | set(self.snapshot_times) | {self.end})
-        snapshots = set(self.snapshot_times)
+        events = sorted(set(samples) | set(self.snapshot_times) | set(self.record_times) | {self.end})
+        snapshots, recorded = set(self.snapshot_times), set(self.record_times)
         sample_set = set(samples)
         iters, unconverged, solves = 0, 0, 0
         start = time.perf_counter()
@@ -259,6 +288,8 @@ class Simulation:
                 series["t"].append(t)
                 for k, v in values.items():
                     series.setdefault(k, []).append(float(v))
+            if t in recorded and self.recorder is not None:
+                self.recorder(t, st)
             if t in snapshots and self.writer is not None:
                 with self.timer("output"):
                     self.writer(t, st)

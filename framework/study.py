@@ -23,6 +23,7 @@ from pydantic_core import PydanticCustomError
 
 from .components import Component
 from .errors import StudyError, nearest
+from .figures import FIELDS, field_hint
 from .params import Params, param
 from .registry import Registry, default_registry
 
@@ -62,6 +63,7 @@ class MethodSpec:
     pressure: ComponentSpec
     radii: dict[str, float]
     viscous_step: str = "explicit"
+    wall_velocity: str = "no_slip"
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,8 @@ class Study:
     time: TimeSpec
     metrics: tuple[ComponentSpec, ...]
     raw: dict
+    figures: tuple[str, ...] = ()
+    """fields (keys of :data:`mpsph.figures.FIELDS`) drawn as a PNG for every snapshot"""
 
 
 # --- problems -------------------------------------------------------------------------------
@@ -322,6 +326,20 @@ class Time(_Strict):
         return self
 
 
+def _check_field(value: str) -> str:
+    if value not in FIELDS:
+        raise PydanticCustomError("field", f"unknown field {value!r}; {field_hint(value)}")
+    return value
+
+
+class Figures(_Strict):
+    """The ``figures`` section: a picture of every snapshot per field (needs the extra ``plot``)."""
+
+    fields: list[Annotated[str, AfterValidator(_check_field)]] = param(
+        ..., unit="1", min_length=1, description=f"fields to colour the particles by ({', '.join(FIELDS)}); "
+        "written as <method>/l0=<l0>/<field>_<t>s.png")
+
+
 def _study_model(registry: Registry) -> type[BaseModel]:
     """The pydantic model of a study file with the components of ``registry``."""
     def component(kind: str, optional: bool = False) -> Any:
@@ -336,6 +354,9 @@ def _study_model(registry: Registry) -> type[BaseModel]:
         viscous_step: Literal["explicit", "implicit"] = param(
             "explicit", unit="1", description="viscous term by forward Euler, or by backward Euler as a sparse "
             "linear system with the viscosity lagged from the previous step")
+        wall_velocity: Literal["no_slip", "mirror", "free_slip"] = param(
+            "no_slip", unit="1", description="velocity the viscous term sees on walls: the prescribed one, "
+            "ghost velocities mirrored through the wall surface, or none (free slip); see mpsph.walls")
 
     class Fluid(_Strict):
         density: float = param(..., unit="kg/m^3", description="fluid density", gt=0)
@@ -357,6 +378,7 @@ def _study_model(registry: Registry) -> type[BaseModel]:
             ..., unit="m", description="initial particle spacings l0", min_length=1)
         time: Time = Field(description="time control")
         metrics: list[component("metric")] = Field(default_factory=list, description="quantities to sample")
+        figures: Figures | None = Field(None, description="pictures of the particles at every snapshot")
 
         @field_validator("resolutions")
         @classmethod
@@ -412,12 +434,13 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
     time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
                     t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)))
     methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump(),
-                                  x.viscous_step)
+                                  x.viscous_step, x.wall_velocity)
                for label, x in m.methods.items()}
     return Study(name=m.name, description=m.description, path=base_dir / Path(file).name, base_dir=base_dir,
                  output=Path(os.path.normpath(base_dir / (m.output or f"results/{m.name}"))), scene=m.scene,
                  fluid=FluidSpec(m.fluid.density, m.fluid.rheology), methods=methods,
-                 resolutions=tuple(m.resolutions), time=time, metrics=tuple(m.metrics), raw=data)
+                 resolutions=tuple(m.resolutions), time=time, metrics=tuple(m.metrics), raw=data,
+                 figures=tuple(dict.fromkeys(m.figures.fields)) if m.figures else ())
 
 
 def study_schema(registry: Registry) -> dict:

@@ -7,12 +7,27 @@ dimensionless form of Martin & Moyce, Z = z/L and T = t sqrt(2 g / L), L the col
 Errors at each data point T_k <= ``max_time``: e_k = (Z_sim(T_k) - Z_k)/Z_k. Simulations lead this
 experiment early on (the gate's lifting time), so the metric also fits one time shift s >= 0
 (least squares of the relative errors of Z_sim(T_k - s)) and reports the errors after it.
+
+Reference data come in one of two forms, told apart by the column names (units in the header,
+converted to SI by :func:`mpsph.data.read_table`):
+
+- dimensionless ``T [1]``, ``Z [1]``: compared as Z(T); ``front_points`` list T, Z_data, Z;
+- dimensional ``t [s]``, ``front [m]``: compared as z(t), e_k = (z_sim(t_k) - z_k)/z_k, the shift
+  fitted in s (at most max_shift / sqrt(2g/L)); ``front_points`` list t, front_data, front (m).
+  ``max_time`` still bounds the data compared, as t_k sqrt(2g/L) <= max_time.
+
+The relative errors do not depend on the form. ``report_times`` (s) are stepped to exactly (the
+metric's :meth:`sample_times`); the front there is written as ``front_at_<t>s`` (m, t in ``%g``
+format, e.g. ``front_at_0.37s``; None if the run did not reach it).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+from typing import Annotated
+
 import numpy as np
+from pydantic import Field
 from scipy.optimize import minimize_scalar
 
 import mpsph
@@ -25,55 +40,93 @@ class FrontPosition(mpsph.Metric):
     name = "front_position"
 
     class Params(mpsph.Params):
-        reference: str | None = mpsph.param(None, unit="1", description="CSV of the data (columns 'T [1]', 'Z [1]'), relative to the study file")
+        reference: str | None = mpsph.param(None, unit="1", description="CSV of the data, relative to the study file: "
+                                            "columns 'T [1]', 'Z [1]' (dimensionless) or 't [s]', 'front [m]'")
         length: str = mpsph.param("column_width", unit="1", description="the scene length L that Z and T are scaled by")
         max_time: float = mpsph.param(3.5, unit="1", gt=0, description="last dimensionless time T of the comparison")
         max_shift: float = mpsph.param(1.0, unit="1", ge=0, description="largest time shift (in T) the fit may use")
+        report_times: tuple[Annotated[float, Field(ge=0)], ...] = mpsph.param(
+            (), unit="s", description="times at which the front goes into the summary as front_at_<t>s")
 
     def sample(self, state, scene):
         fluid = state.kind == mpsph.FLUID
         return {"front": float(np.max(state.x[fluid, 0]) + 0.5 * scene.l0)}
 
+    def sample_times(self):
+        return tuple(self.params.report_times)
+
+    def sample_arrays(self, state, scene):
+        return {"front": np.array(self.sample(state, scene)["front"])}
+
     def _scales(self, scene):
         L = scene.lengths[self.params.length]
         return L, np.sqrt(2.0 * np.linalg.norm(scene.gravity) / L)
 
-    def _reference(self, base_dir):
-        table = read_table(Path(base_dir) / self.params.reference)
-        keep = table["T"] <= self.params.max_time + 1e-12
-        return table["T"][keep], table["Z"][keep]
+    def _data(self, base_dir):
+        """The reference table as (times, fronts, dimensional): T, Z or t (s), z (m)."""
+        path = Path(base_dir) / self.params.reference
+        table = read_table(path)
+        if {"t", "front"} <= set(table.columns):
+            return table["t"], table["front"], True
+        if {"T", "Z"} <= set(table.columns):
+            return table["T"], table["Z"], False
+        raise mpsph.MpsphError(f"{path}: expected columns 'T [1]', 'Z [1]' (dimensionless) or 't [s]', "
+                               f"'front [m]' (dimensional), found {', '.join(table.columns)}")
+
+    def _reference(self, base_dir, scene):
+        """The data with T <= max_time as given: (t in s, z in m, True) or (T, Z, False)."""
+        a, b, dimensional = self._data(base_dir)
+        T = a * self._scales(scene)[1] if dimensional else a
+        keep = T <= self.params.max_time + 1e-12
+        return a[keep], b[keep], dimensional
+
+    def _reference_dimensionless(self, base_dir, scene):
+        """The data with T <= max_time as (T, Z)."""
+        a, b, dimensional = self._reference(base_dir, scene)
+        if not dimensional:
+            return a, b
+        L, rate = self._scales(scene)
+        return a * rate, b / L
 
     def dimensionless(self, series, scene):
         L, rate = self._scales(scene)
         return np.asarray(series["t"]) * rate, np.asarray(series["front"]) / L
 
     def evaluate(self, series, case):
-        T, Z = self.dimensionless(series, case.scene)
         out = {"front_final": float(series["front"][-1])}
+        for t in self.params.report_times:
+            front = case.records.get(t, {}).get("front")
+            out[f"front_at_{mpsph.time_tag(t)}"] = None if front is None else float(front)
         if self.params.reference is None:
             return out
-        T_ref, Z_ref = self._reference(case.base_dir)
-        T_ref_in = T_ref[T_ref <= T[-1] + 1e-12]
-        if T_ref_in.size == 0:
+        rate = self._scales(case.scene)[1]
+        t_ref, z_ref, dimensional = self._reference(case.base_dir, case.scene)
+        if dimensional:  # the same comparison in s and m: the relative errors are those of Z(T)
+            times, fronts, scale = np.asarray(series["t"]), np.asarray(series["front"]), 1.0 / rate
+        else:
+            (times, fronts), scale = self.dimensionless(series, case.scene), 1.0
+        inside = t_ref <= times[-1] + 1e-12
+        t_ref, z_ref = t_ref[inside], z_ref[inside]
+        if t_ref.size == 0:
             return out
-        Z_ref = Z_ref[: T_ref_in.size]
 
         def rel(shift):
-            return (np.interp(T_ref_in - shift, T, Z, left=Z[0]) - Z_ref) / Z_ref
+            return (np.interp(t_ref - shift, times, fronts, left=fronts[0]) - z_ref) / z_ref
 
         raw = rel(0.0)
-        fit = minimize_scalar(lambda s: float(np.sum(rel(s) ** 2)), bounds=(0.0, self.params.max_shift),
-                              method="bounded", options={"xatol": 1e-5})
+        fit = minimize_scalar(lambda s: float(np.sum(rel(s) ** 2)), bounds=(0.0, self.params.max_shift * scale),
+                              method="bounded", options={"xatol": 1e-5 * scale})
         shifted = rel(fit.x)
-        L, rate = self._scales(case.scene)
+        shift_T, shift_s = (fit.x * rate, fit.x) if dimensional else (fit.x, fit.x / rate)
+        names = ("t", "front_data", "front") if dimensional else ("T", "Z_data", "Z")
         out.update({
             "front_error_max": float(np.max(np.abs(raw))),
             "front_error_rms": float(np.sqrt(np.mean(raw**2))),
-            "front_shift": float(fit.x),
-            "front_shift_seconds": float(fit.x / rate),
+            "front_shift": float(shift_T),
+            "front_shift_seconds": float(shift_s),
             "front_shifted_error_max": float(np.max(np.abs(shifted))),
-            "front_points": [{"T": float(t), "Z_data": float(zr), "Z": float(zr * (1 + e)), "error": float(e),
-                              "shifted_error": float(es)} for t, zr, e, es in zip(T_ref_in, Z_ref, raw, shifted)],
+            "front_points": [{names[0]: float(t), names[1]: float(zr), names[2]: float(zr * (1 + e)), "error": float(e),
+                              "shifted_error": float(es)} for t, zr, e, es in zip(t_ref, z_ref, raw, shifted)],
         })
         return out
 
@@ -91,7 +144,7 @@ class FrontPosition(mpsph.Metric):
                    "max_rel_diff": float(np.max(diff)) if diff.size else float("nan"),
                    "at_T": float(grid[np.argmax(diff)]) if diff.size else float("nan")}
             if self.params.reference is not None:
-                T_ref, _ = self._reference(fine["info"].base_dir)
+                T_ref, _ = self._reference_dimensionless(fine["info"].base_dir, fine["info"].scene)
                 T_ref = T_ref[T_ref <= t_end]
                 zf = np.interp(T_ref, Tf, Zf)
                 row["data_max_rel_diff"] = float(np.max(np.abs(np.interp(T_ref, Tc, Zc) - zf) / zf)) if T_ref.size else float("nan")
@@ -118,7 +171,7 @@ class FrontPosition(mpsph.Metric):
             ax.plot(T[keep], Z[keep], label=f"{case['method']}, L/l0 = {L / case['spacing']:.0f}")
             tmax = max(tmax, float(T[keep][-1]))
         if self.params.reference is not None and cases:
-            T_ref, Z_ref = self._reference(cases[0]["info"].base_dir)
+            T_ref, Z_ref = self._reference_dimensionless(cases[0]["info"].base_dir, cases[0]["info"].scene)
             ax.plot(T_ref, Z_ref, "ko", label=Path(self.params.reference).stem.replace("_", " "))
         ax.set_xlabel(r"$T = t\,\sqrt{2g/L}$")
         ax.set_ylabel(r"$Z = z/L$")

@@ -13,6 +13,7 @@ import numpy as np
 
 import mpsph
 from mpsph.scene import lattice
+from mpsph.walls import box_surface
 
 
 class Channel(mpsph.Scene):
@@ -44,8 +45,9 @@ class Channel(mpsph.Scene):
                                                      for layer in (layer_b, layer_t)]
         u = [np.zeros_like(xf), np.zeros_like(bottom), np.tile([prm.wall_speed, 0.0], (len(top), 1))]
         domain = (np.array([0.0, -depth - spacing]), np.array([L, gap + depth + spacing]))
-        return mpsph.SceneData(np.vstack([xf, bottom, top]), np.concatenate(kinds), spacing, [prm.body_force, 0.0],
-                               domain, free_surface=False, u=np.vstack(u), period=[L, 0.0],
+        x, kind = np.vstack([xf, bottom, top]), np.concatenate(kinds)
+        return mpsph.SceneData(x, kind, spacing, [prm.body_force, 0.0], domain, free_surface=False,
+                               u=np.vstack(u), period=[L, 0.0], surface=box_surface(x, kind, [-np.inf, 0.0], [np.inf, gap]),
                                lengths={"half_gap": prm.half_gap, "gap": gap, "length": L})
 
 

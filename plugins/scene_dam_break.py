@@ -12,6 +12,7 @@ import numpy as np
 
 import mpsph
 from mpsph.scene import container, lattice
+from mpsph.walls import box_surface
 
 
 class DamBreak(mpsph.Scene):
@@ -43,6 +44,7 @@ class DamBreak(mpsph.Scene):
         xw, kw = container([0.0, 0.0], [L, wall_h], spacing, prm.wall_layers, prm.pressure_wall_layers, opened)
         xf = lattice([0.0, 0.0], [a, H], spacing)
         parts_x, parts_k = [xf, xw], [np.full(len(xf), mpsph.FLUID), kw]
+        surface = [np.full_like(xf, np.nan), box_surface(xw, kw, [0.0, 0.0], [L, wall_h])]
         u = [np.zeros_like(xf), np.zeros_like(xw)]
         if prm.gate_speed is not None:
             xg = lattice([a, 0.0], [a + prm.wall_layers * spacing, 1.1 * H], spacing)
@@ -50,10 +52,11 @@ class DamBreak(mpsph.Scene):
             parts_x.append(xg)
             parts_k.append(np.where(depth < prm.pressure_wall_layers, mpsph.WALL, mpsph.DUMMY))
             u.append(np.tile([0.0, prm.gate_speed], (len(xg), 1)))
+            surface.append(np.column_stack([np.full(len(xg), a), xg[:, 1]]))  # the gate's face x = a
         margin = prm.wall_layers * spacing
         domain = (np.array([-margin - 0.5 * L, -margin - H]), np.array([L + margin + 0.5 * L, 4 * H]))
         return mpsph.SceneData(np.vstack(parts_x), np.concatenate(parts_k), spacing, [0.0, -prm.gravity],
-                               domain, free_surface=True, u=np.vstack(u),
+                               domain, free_surface=True, u=np.vstack(u), surface=np.vstack(surface),
                                lengths={"column_width": a, "column_height": H})
 
 

@@ -8,6 +8,7 @@ import numpy as np
 
 import mpsph
 from mpsph.scene import container, lattice
+from mpsph.walls import box_surface
 
 
 class HydrostaticTank(mpsph.Scene):
@@ -38,8 +39,8 @@ class HydrostaticTank(mpsph.Scene):
         g[-1] = -prm.gravity
         margin = (prm.wall_layers + 1) * spacing
         domain = (np.array(lo) - margin, np.array(wall_top) + margin + prm.height)
-        return mpsph.SceneData(np.vstack([xf, xw]), np.concatenate([np.full(len(xf), mpsph.FLUID), kw]),
-                               spacing, g, domain, free_surface=True,
+        x, kind = np.vstack([xf, xw]), np.concatenate([np.full(len(xf), mpsph.FLUID), kw])
+        return mpsph.SceneData(x, kind, spacing, g, domain, free_surface=True, surface=box_surface(x, kind, lo, wall_top),
                                lengths={"height": prm.height, "width": prm.width})
 
 

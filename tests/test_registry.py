@@ -255,7 +255,7 @@ def test_plugins_json_lists_every_builtin_with_units_and_defaults(capsys):
             for p in entry["parameters"]:
                 declared = fields[p["name"]]
                 assert p["unit"] == declared.json_schema_extra["unit"] and p["unit"]
-                assert p["default"] == declared.default
+                assert p["default"] == json.loads(json.dumps(declared.default))  # JSON has no tuples
                 assert p["description"]
 
     # spot checks of the physics units

@@ -1,0 +1,99 @@
+"""How walls enter the viscous term: the velocity the fluid sees on its solid neighbours.
+
+Three treatments (``Method.wall_velocity``), applied to the strain-rate and viscous stages only
+(the pressure equation has its own wall rows):
+
+- ``no_slip``: solid particles keep their prescribed velocity u_w (classic MPS, Koshizuka & Oka
+  1996); dummies take no part. Exact for a wall particle on the wall surface, but the deeper layers
+  at u_w make the near-wall stencil inconsistent once re > 2 l0.
+- ``mirror``: no slip through ghost velocities (the linear extrapolation of Morris, Fox & Zhu 1997,
+  J. Comput. Phys. 136, 214-226, generalised per particle as in Adami, Hu & Adams 2012, J. Comput.
+  Phys. 231, 7057-7075). A solid particle j at distance d_j behind the surface (its nearest surface
+  point s_j, inward normal n_j) takes
+
+      u_j = u_w - (d_j / delta_j) (u~(s_j + delta_j n_j) - u_w),   delta_j = max(d_j, l0/2),
+
+  u~ the Shepard average of the fluid velocity at the mirror point (cubic-spline weight of support
+  ``reach`` l0); u_j = u_w on the surface (d_j = 0) and where no fluid is near. Dummies take part.
+  On a flat wall the profile is continued oddly through u_w: that is exact for a linear profile
+  and, unlike u_j = u_w, puts no forcing into the row-alternating mode that gradient-of-gradient
+  operators (eq. 8 of Xiang & Chen 2012) cannot see.
+- ``free_slip``: walls take no part in the viscous sums (zero shear stress on the wall).
+
+Scenes give the nearest surface point of every solid particle in ``SceneData.surface``
+(:func:`box_surface` for box-shaped containers); ``mirror`` needs it.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .state import DUMMY, FLUID, WALL
+
+TREATMENTS = ("no_slip", "mirror", "free_slip")
+
+
+def box_surface(x: np.ndarray, kind: np.ndarray, lower, upper) -> np.ndarray:
+    """Nearest point of the box [lower, upper] (m) for every solid particle; NaN rows for fluid."""
+    s = np.clip(x, np.asarray(lower, float), np.asarray(upper, float))
+    s[kind == FLUID] = np.nan
+    return s
+
+
+def viscous_kinds(kind: np.ndarray, treatment: str) -> np.ndarray:
+    """The kind array the viscous operators see: dummies become walls for ``mirror``, walls become
+    dummies for ``free_slip`` (operators skip dummy neighbours in their sums)."""
+    if treatment == "mirror":
+        return np.where(kind == DUMMY, WALL, kind).astype(np.int8)
+    if treatment == "free_slip":
+        return np.where(kind == WALL, DUMMY, kind).astype(np.int8)
+    return kind
+
+
+def _shepard(points: np.ndarray, xf: np.ndarray, uf: np.ndarray, support: float,
+             period: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shepard average of uf at points with the 2D/3D cubic-spline shape (support radius ``support``):
+    (values, has_fluid)."""
+    axes = period > 0
+    if np.any(axes):
+        box = np.where(axes, period, 1e12)
+
+        def shift(p):
+            return np.where(axes, np.mod(p - origin, box), p - origin + 0.5e12)
+
+        tree = cKDTree(shift(xf), boxsize=box)
+        q = shift(points)
+    else:
+        tree = cKDTree(xf)
+        q = points
+    dist, idx = tree.query(q, k=min(32, len(xf)), distance_upper_bound=support)
+    dist, idx = np.atleast_2d(dist), np.atleast_2d(idx)
+    qq = np.clip(dist / (0.5 * support), 0.0, 2.0)
+    w = np.where(qq < 1.0, 1.0 - 1.5 * qq**2 + 0.75 * qq**3, 0.25 * (2.0 - qq) ** 3)
+    w[~np.isfinite(dist)] = 0.0
+    idx = np.where(np.isfinite(dist), idx, 0)
+    total = w.sum(axis=1)
+    values = np.einsum("pk,pkd->pd", w, uf[idx]) / np.maximum(total, 1e-300)[:, None]
+    return values, total > 0.0
+
+
+def ghost_velocities(x: np.ndarray, u: np.ndarray, kind: np.ndarray, surface: np.ndarray, l0: float,
+                     period: np.ndarray, origin: np.ndarray, reach: float = 1.5) -> np.ndarray:
+    """The velocities (N, d) m/s the viscous stages see under ``mirror``: u on fluid particles, the
+    ghost velocity of the module docstring on solid ones (Shepard support ``reach`` l0)."""
+    out = u.copy()
+    solid = np.flatnonzero(kind != FLUID)
+    fluid = kind == FLUID
+    if solid.size == 0 or not np.any(fluid):
+        return out
+    xs, s, uw = x[solid], surface[solid], u[solid]
+    gap = s - xs
+    d = np.linalg.norm(gap, axis=1)
+    behind = d > 1e-9 * l0
+    n = np.zeros_like(gap)
+    n[behind] = gap[behind] / d[behind, None]
+    delta = np.maximum(d, 0.5 * l0)
+    ut, near = _shepard(s + delta[:, None] * n, x[fluid], u[fluid], reach * l0, period, origin)
+    ratio = np.where(behind & near, d / delta, 0.0)
+    out[solid] = uw - ratio[:, None] * (ut - uw)
+    return out

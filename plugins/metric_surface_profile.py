@@ -1,0 +1,158 @@
+"""Free-surface height profile h(x) of a spreading flow at given times (as compared in Xiang & Chen 2012).
+
+At each of ``times`` (s; the time loop steps to them exactly) the fluid is cut into bins of width
+l0 along x, from the left edge of the initial fluid (x = 0 for ``dam_break``, its left wall) to
+the front x_f = max x + l0/2 (as :mod:`front_position`). In each bin
+
+    h = max(y of the fluid particles in the bin) + l0/2      (m, floor at y = 0; 0 in an empty bin),
+
+a particle standing for the cell around it; drops above the bulk count. The profile is the list
+of (x, h) at the bin centres.
+
+Reference (optional): one CSV for every time, columns ``t [s]``, ``x [m]``, ``h [m]`` (any units
+:func:`mpsph.data.read_table` knows; the source in '#' comment lines). Rows whose t is within
+1e-6 s of a requested time are that time's data. The error is the RMS over the data points of
+h_sim(x_k) - h_k (m), h_sim interpolated linearly between bin centres, falling linearly to 0 from
+the last centre to the front and 0 beyond it.
+
+Summary keys, per requested time t written ``%g`` with an ``s`` (e.g. ``0.37s``):
+``surface_profile_at_<t>`` (list of {x, h}, m), ``surface_front_at_<t>`` (x_f, m),
+``surface_height_max_at_<t>`` (m) and, with a reference, ``surface_error_rms_at_<t>`` (m) and
+``surface_points_at_<t>`` (data points compared); None where the run did not reach t.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field
+
+import mpsph
+from mpsph.data import read_table
+
+#: Reference rows within this many seconds of a requested time belong to it.
+TIME_TOLERANCE = 1e-6
+
+
+def height_profile(x: np.ndarray, y: np.ndarray, x_left: float, l0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Bin centres (m), heights h (m) and front x_f (m) of fluid particles at (x, y), bins of width l0 from x_left."""
+    x_max = float(np.max(x))
+    front = x_max + 0.5 * l0
+    bins = max(int(np.floor((x_max - x_left) / l0)) + 1, 1)  # the last bin holds the frontmost particle
+    index = np.clip(np.floor((x - x_left) / l0).astype(np.int64), 0, bins - 1)
+    inside = x >= x_left
+    top = np.full(bins, -np.inf)
+    np.maximum.at(top, index[inside], y[inside])
+    h = np.maximum(top + 0.5 * l0, 0.0)
+    return x_left + (np.arange(bins) + 0.5) * l0, h, front
+
+
+def interpolate(centres: np.ndarray, h: np.ndarray, front: float, x: np.ndarray) -> np.ndarray:
+    """h_sim(x): linear between the bin centres, to 0 at the front, 0 beyond it (m)."""
+    return np.interp(x, np.append(centres, front), np.append(h, 0.0), right=0.0)
+
+
+class SurfaceProfile(mpsph.Metric):
+    """The free-surface height h(x) (m) at given times, and its RMS difference from measured profiles."""
+
+    name = "surface_profile"
+
+    class Params(mpsph.Params):
+        times: tuple[Annotated[float, Field(ge=0)], ...] = mpsph.param(
+            (), unit="s", description="times of the profiles")
+        reference: str | None = mpsph.param(
+            None, unit="1", description="CSV of measured profiles, columns 't [s]', 'x [m]', 'h [m]', "
+            "relative to the study file")
+
+    def sample(self, state, scene):
+        return {}
+
+    def sample_times(self):
+        return tuple(self.params.times)
+
+    def sample_arrays(self, state, scene):
+        fluid = state.kind == mpsph.FLUID
+        x_left = float(np.min(scene.x[scene.kind == mpsph.FLUID, 0])) - 0.5 * scene.l0
+        centres, h, front = height_profile(state.x[fluid, 0], state.x[fluid, -1], x_left, scene.l0)
+        return {"x": centres, "h": h, "front": np.array(front)}
+
+    def reference(self, base_dir) -> dict[float, tuple[np.ndarray, np.ndarray]]:
+        """The measured profiles (x, h in m, sorted by x) by requested time (s) that has data."""
+        table = read_table(Path(base_dir) / self.params.reference)
+        t, x, h = table["t"], table["x"], table["h"]
+        out = {}
+        for time in self.params.times:
+            rows = np.abs(t - time) <= TIME_TOLERANCE
+            if rows.any():
+                order = np.argsort(x[rows])
+                out[time] = (x[rows][order], h[rows][order])
+        return out
+
+    def evaluate(self, series, case):
+        data = self.reference(case.base_dir) if self.params.reference is not None else {}
+        out = {}
+        for t in self.params.times:
+            tag, rec = mpsph.time_tag(t), case.records.get(t)
+            keys = [f"surface_{k}_at_{tag}" for k in ("profile", "front", "height_max")]
+            if self.params.reference is not None:
+                keys += [f"surface_error_rms_at_{tag}", f"surface_points_at_{tag}"]
+            if rec is None:
+                out.update(dict.fromkeys(keys))
+                continue
+            x, h, front = rec["x"], rec["h"], float(rec["front"])
+            out[keys[0]] = [{"x": float(a), "h": float(b)} for a, b in zip(x, h)]
+            out[keys[1]] = front
+            out[keys[2]] = float(np.max(h))
+            if self.params.reference is not None:
+                if t in data:
+                    xr, hr = data[t]
+                    hs = interpolate(x, h, front, xr)
+                    out[keys[3]] = float(np.sqrt(np.mean((hs - hr) ** 2)))
+                    out[keys[4]] = [{"x": float(a), "h_data": float(b), "h": float(c)} for a, b, c in zip(xr, hr, hs)]
+                else:
+                    out[keys[3]] = out[keys[4]] = None
+        return out
+
+    def figure(self, cases):
+        """The matplotlib figure of :meth:`plot`: one panel per time, every case overlaid."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        times = self.params.times
+        fig, axes = plt.subplots(len(times), 1, figsize=(9, 2.4 * len(times) + 0.6), sharex=True, squeeze=False)
+        data = self.reference(cases[0]["info"].base_dir) if self.params.reference is not None and cases else {}
+        for ax, t in zip(axes[:, 0], times):
+            for case in cases:
+                rec = case["info"].records.get(t)
+                if rec is not None:
+                    x = np.append(rec["x"], float(rec["front"]))
+                    ax.plot(x, np.append(rec["h"], 0.0), label=f"{case['method']}, l0 = {case['spacing'] * 1e3:.3g} mm")
+            if t in data:
+                ax.plot(*data[t], "ko", ms=3, label=Path(self.params.reference).stem.replace("_", " "))
+            ax.set_ylabel("h [m]")
+            ax.set_title(f"t = {t:g} s", fontsize=10)
+            ax.grid(alpha=0.3)
+            ax.set_ylim(bottom=0.0)
+        axes[0, 0].legend(fontsize=8)
+        axes[-1, 0].set_xlabel("x [m]")
+        fig.suptitle("Free-surface profile")
+        fig.tight_layout()
+        return fig
+
+    def plot(self, cases, path):
+        if not self.params.times or not any(c["info"].records for c in cases):
+            return None
+        fig = self.figure(cases)
+        import matplotlib.pyplot as plt
+
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        return path
+
+
+@mpsph.hookimpl
+def mpsph_metrics():
+    return [SurfaceProfile]
