@@ -1,0 +1,71 @@
+# The flagship: the Cross-fluid dam break of Xiang & Chen 2012 ("An improved MPS method for
+# non-Newtonian free-surface flows", section 2; ../shared/REFERENCE.md section 1), traditional MPS
+# against the SPH-kernel MPS of the paper. A mud-water mixture, rho = 1200 kg/m^3, as a Cross fluid
+# with the paper's eq. (12): mu_B = 0.07 Pa s, tau_B = 25 Pa (mu_0 = 70 Pa s, K = 2.8 s, m = 1).
+#
+# Geometry, inferred from the paper's particle counts (the paper only says "a 2 m long flume holding
+# a 0.1 m deep mixture; the right gate is withdrawn at t = 0"): a reservoir 2.0 m long and 0.1 m deep
+# against a left wall, a floor of 4 wall layers 3.0 m long in all (2.96 m of inner floor plus the
+# 0.04 m under the left wall) and a left wall of 4 layers, 0.14 m high. At l0 = 0.01 m that gives
+# 200 x 10 = 2000 fluid particles and 4 x 300 + 4 x 14 = 1256 wall particles, the paper's counts
+# (tests/test_xiang_chen_2012.py checks them). The gate is withdrawn instantly.
+#
+# Radii as in the paper: 3.1 l0 for gradient, divergence, Laplacian and stress; 2.1 l0 for
+# free-surface detection (the paper's conclusion says 3.1 l0: the method xiang_chen_fs31 runs that
+# reading); 4.1 l0 for the pressure equation. dt = 1e-4 s as in the paper: below the explicit
+# viscous limits at mu_0 = 70 Pa s (1.7e-3 s for the MPS Laplacian, 2.6e-3 s for eq. 8 at l0 = 0.01 m).
+# The viscous term sees the walls through mirrored ghost velocities (wall_velocity: mirror, see
+# mpsph.walls): on plane Poiseuille flow at re = 3.1 l0 it brings classic MPS from 4% to 0.5% RMS
+# error and the SPH-kernel MPS from 45% to 7% (tests/test_poiseuille.py).
+#
+# The Komatina & Jovanovic 1997 measurements the paper compares with are not public; a user who has
+# them adds `reference: <csv>` to the front_position metric (columns 't [s]', 'front [m]') or to the
+# surface_profile metric (columns 't [s]', 'x [m]', 'h [m]'). Run: mpsph run studies/xiang_chen_2012.yaml
+name: xiang_chen_2012
+description: >
+  Cross-fluid dam break of Xiang & Chen 2012 (reservoir 2.0 m x 0.1 m, l0 = 0.01 m, to t = 0.6 s):
+  traditional MPS against the SPH-kernel MPS, with free-surface detection at 2.1 l0 and at 3.1 l0.
+scene:
+  name: dam_break
+  column_width: 2.0          # m, reservoir length
+  column_height: 0.1         # m, mixture depth
+  tank_length: 2.96          # m, inner floor (3.0 m of wall particles with the 0.04 m under the left wall)
+  wall_height: 0.14          # m, left wall
+  wall_layers: 4
+  pressure_wall_layers: 2
+  gravity: 9.81              # m/s^2
+fluid:
+  density: 1200.0            # kg/m^3
+  rheology: {name: cross, bingham_viscosity: 0.07, bingham_yield_stress: 25.0}   # Pa s, Pa (eq. 12)
+methods:
+  traditional_mps:
+    kernel: mps
+    operators: mps             # MPS Laplacian with the pairwise (arithmetic) mean viscosity
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    wall_velocity: mirror
+  xiang_chen:
+    kernel: cubic_spline
+    operators: xiang_chen      # eq. (8): SPH divergence of tau = mu(|gamma|) gamma
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    wall_velocity: mirror
+  xiang_chen_fs31:
+    kernel: cubic_spline
+    operators: xiang_chen
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 3.1, pressure: 4.1}
+    wall_velocity: mirror
+resolutions: [0.01]          # m, the paper's l0
+time:
+  end: 0.6                   # s
+  dt: 1.0e-4                 # s, the paper's
+  samples: 0.005             # s between front samples
+  snapshots: [0.0, 0.1, 0.3, 0.37, 0.6]   # s: the paper's figures 3 (0.1, 0.3, 0.6) and 4 (0.37, 0.6)
+figures: {fields: [mu, p]}   # particles coloured by viscosity and by pressure at every snapshot
+metrics:
+  - {name: front_position, length: column_width, report_times: [0.1, 0.3, 0.37, 0.6]}
+  - {name: surface_profile, times: [0.37, 0.6]}

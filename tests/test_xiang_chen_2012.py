@@ -1,0 +1,62 @@
+"""The flagship study: the Cross-fluid dam break of Xiang & Chen 2012 (studies/xiang_chen_2012.yaml).
+
+The paper gives its case by particle counts (2000 fluid, 1256 wall at l0 = 0.01 m); the study's
+geometry was inferred from them, so the counts are checked exactly. The default run is a smoke
+test of a few steps; the slow test runs every method to t = 0.6 s (issue 3: it must not blow up,
+must write its figures, and its summary must give the front at 0.37 s and 0.6 s and the run time).
+"""
+from __future__ import annotations
+
+import pytest
+
+from conftest import load
+from mpsph.runner import run_study
+
+STUDY = "xiang_chen_2012.yaml"
+
+
+def test_the_scene_has_the_papers_particle_counts(registry):
+    study = load(STUDY, registry)
+    scene = study.scene.create(registry).build(0.01)
+    counts = scene.counts()
+    assert counts["fluid"] == 2000
+    assert counts["wall"] + counts["dummy"] == 1256
+
+
+def test_the_paper_settings_are_those_of_the_study(registry):
+    study = load(STUDY, registry)
+    assert study.fluid.density == 1200.0
+    mu = study.fluid.rheology.create(registry).effective()
+    assert mu["mu_0"] == pytest.approx(70.0) and mu["mu_inf"] == pytest.approx(0.07)  # Pa s, eq. 12
+    assert mu["K"] == pytest.approx(2.8) and mu["m"] == 1.0                           # s, 1
+    assert study.time.dt == 1e-4 and study.time.end == 0.6
+    radii = {label: m.radii for label, m in study.methods.items()}
+    assert radii["xiang_chen"] == {"operators": 3.1, "free_surface": 2.1, "pressure": 4.1}
+    assert radii["xiang_chen_fs31"]["free_surface"] == 3.1
+
+
+def test_every_method_starts_and_reports(registry, tmp_path):
+    """A few steps of every method: the run finishes, records the strain-rate stage (a Cross fluid
+    needs it) and its summary names the front at the report times it reached."""
+    study = load(STUDY, registry, end=0.003, samples=0.001, snapshots=(0.003,))
+    result = run_study(study, tmp_path, quiet=True)
+    assert len(result.rows) == 3
+    for row in result.rows:
+        assert row["status"] == "finished", row["diagnosis"]
+        assert row["front_at_0.37s"] is None  # not reached in a smoke run
+        assert (tmp_path / row["case"] / "mu_0.003s.png").is_file()
+
+
+@pytest.mark.slow
+def test_flagship_runs_to_the_end_with_its_figures(registry, tmp_path):
+    result = run_study(load(STUDY, registry), tmp_path, quiet=True)
+    for row in result.rows:
+        print(f"\n{row['case']}: front 0.37 s {row['front_at_0.37s']:.3f} m, 0.6 s {row['front_at_0.6s']:.3f} m, "
+              f"{row['wall_seconds']:.0f} s")
+        assert row["status"] == "finished", row["diagnosis"]
+        # the surge has left the reservoir (x = 2.0 m) and is still on the 2.96 m floor
+        assert 2.0 < row["front_at_0.37s"] < row["front_at_0.6s"] < 2.96
+        for field in ("mu", "p"):
+            for t in ("0.1s", "0.3s", "0.37s", "0.6s"):
+                assert (tmp_path / row["case"] / f"{field}_{t}.png").stat().st_size > 10_000
+    assert (tmp_path / "surface_profile.png").is_file() and (tmp_path / "front_position.png").is_file()
