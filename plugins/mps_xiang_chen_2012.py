@@ -40,13 +40,21 @@ The open points of the paper, as parameters:
 - ``gradient_correction`` (default "minimum"): the pressure gradient relative to the neighbourhood
   minimum (1998, keeps every pair force repulsive) or to p_i ("none").
 - ``wall_stress`` (default "gradient"): how a WALL particle gets its tau. "gradient": the same MPS
-  gradient at the wall particle with its own (prescribed, usually zero) velocity over its fluid
-  and wall neighbours, and its own mu (the core's strain-rate stage gives a wall mu from that
-  same gradient); "zero": tau = 0 on walls, so walls only enter through tau_i of the fluid
-  particle. On the steady plane Poiseuille flow between walls (H = 20 l0, re = 3.1 l0, constant mu)
-  the centreline speed is 1.28 times the exact one with "gradient" and 6.6 times with "zero"
-  (classic MPS: 1.14). Both leave an odd-even oscillation in the rows next to a wall: eq. (10) and
-  eq. (8) are first differences, and their composition hardly sees a row-alternating profile.
+  gradient at the wall particle over the velocities the core's wall treatment gives the walls
+  (``wall_velocity`` of the method: prescribed, mirrored ghosts, or none; mpsph.walls), with its
+  own mu; "zero": tau = 0 on walls, so walls only enter through tau_i of the fluid particle.
+- ``null_mode_damping`` c (default 0, the paper): eq. (10) then eq. (8) are two first differences,
+  and their composition cannot see the row-alternating mode u = (-1)^row (g = s = 0 at
+  k = (0, pi)/l0): once excited (by a wall, a free surface, the pressure correction) it never
+  decays. c > 0 adds c (L_mu u - D_mu u)/rho, L_mu the compact MPS Laplacian with the pairwise mean
+  viscosity and D_mu u = <div(mu G)> by eq. (8); both approximate div(mu grad u), so the
+  correction vanishes for smooth fields, and it damps that mode at c times the MPS Laplacian's
+  rate. c = 1 is the split form: the MPS Laplacian for div(mu grad u) and eq. (8) only for
+  div(mu grad u^T).
+  Steady plane Poiseuille flow, a full run (pressure solve, moving particles; re = 3.1 l0, h = 10 l0,
+  mirrored wall velocities): RMS error 7.4% of U with c = 0 (the profile alternates row by row by
+  +-8%, also at h = 20 l0: 6.5%), 2.3% with c = 0.05, 1.9% with 0.2, 0.15% with 1 (classic MPS: 0.5%).
+  With the prescribed wall velocity instead of mirrored ghosts, c = 0 gives 45%.
 
 Properties measured on lattices (tests/test_xiang_chen.py):
 - For constant mu a Fourier mode u = u_hat exp(i k.x) of the infinite lattice is an eigenvector,
@@ -209,6 +217,25 @@ def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
     return out
 
 
+@nb.njit(cache=True, parallel=True)
+def _viscous_laplacian(indptr, indices, w, kind, u, mu, coef):
+    """coef sum_j (mu_i + mu_j)/2 w_ij (u_j - u_i) on FLUID rows, dummies skipped: the MPS Laplacian of
+    u with the arithmetic pairwise viscosity."""
+    n, d = indptr.shape[0] - 1, u.shape[1]
+    out = np.zeros((n, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            f = coef * 0.5 * (mu[i] + mu[j]) * w[k]
+            for b in range(d):
+                out[i, b] += f * (u[j, b] - u[i, b])
+    return out
+
+
 # ----------------------------------------------------------------------------- the operator set
 
 class XiangChenOperators(mpsph.OperatorSet):
@@ -227,6 +254,9 @@ class XiangChenOperators(mpsph.OperatorSet):
         wall_stress: Literal["gradient", "zero"] = mpsph.param(
             "gradient", unit="1", description="tau of WALL particles: mu gamma from the MPS gradient at the wall "
             "(its own velocity), or 0")
+        null_mode_damping: float = mpsph.param(
+            0.0, unit="1", ge=0.0, le=1.0, description="c of the compact correction c (L_mu u - D_mu u)/rho that "
+            "damps the row-alternating mode eq. (8) cannot see (0: the paper's method)")
 
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
@@ -314,58 +344,79 @@ class XiangChenOperators(mpsph.OperatorSet):
         return out[:, :, 0]
 
     # ------------------------------------------------------------------ stress
-    def stress(self, pairs, u, mu) -> np.ndarray:
+    def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
         """tau_i = mu_i (G_i + G_i^T), (N, d, d) Pa, G the MPS gradient of u (eq. 10); 0 on dummies
-        and, with ``wall_stress = "zero"``, on walls."""
+        and, with ``wall_stress = "zero"``, on walls. ``transpose=False`` gives mu_i G_i."""
         grad = self.gradient(pairs, np.asarray(u, dtype=np.float64))
         mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
-        tau = mu[:, None, None] * (grad + np.swapaxes(grad, 1, 2))
+        tau = mu[:, None, None] * (grad + np.swapaxes(grad, 1, 2) if transpose else grad)
         if self.params.wall_stress == "zero":
             tau[pairs.kind == WALL] = 0.0
         return np.ascontiguousarray(tau)
 
-    def viscous_acceleration(self, pairs, u, mu, rho):
-        tau = self.stress(pairs, u, mu)
+    def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
         return _stress_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw, pairs.kind,
                                   tau, self_w, 1.0 / rho)
 
+    def viscous_acceleration(self, pairs, u, mu, rho):
+        """(1/rho) <div tau>_i of eq. (8); with ``null_mode_damping`` c > 0 plus c (L_mu u - D_mu u)/rho,
+        L_mu the compact MPS Laplacian with mu_ij = (mu_i + mu_j)/2 and D_mu u = <div (mu G)> by eq. (8):
+        both approximate div(mu grad u), so the correction vanishes for smooth fields, but D_mu is blind
+        to the row-alternating mode and L_mu is not."""
+        acc = self._divergence_of(pairs, self.stress(pairs, u, mu), rho)
+        c = self.params.null_mode_damping
+        if c > 0.0:
+            u = np.ascontiguousarray(u, dtype=np.float64)
+            mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
+            acc -= c * self._divergence_of(pairs, self.stress(pairs, u, mu_all, transpose=False), rho)
+            acc += (c / rho) * _viscous_laplacian(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind,
+                                                  u, mu_all, self._laplacian_coef(pairs.re))
+        return acc
+
     # ------------------------------------------------------------------ time step
     def viscous_spectrum(self, re: float) -> tuple[float, float]:
         """(decay, growth): the largest decay rate and the largest growth rate (1/m^2, per unit nu) of the
-        constant-viscosity operator u -> (1/rho) <div tau> on the infinite lattice.
+        constant-viscosity operator u -> viscous_acceleration(u)/nu on the infinite lattice.
 
-        Fourier analysis (module docstring): the eigenvalues are -(g.s)/S and -2 (g.s)/S per unit nu;
-        g.s is maximised and minimised over the Brillouin zone [0, pi/l0]^d (it is even in each
-        component of k) on a grid, then refined with L-BFGS-B.
+        Fourier analysis (module docstring): eq. (8) has the eigenvalues -(g.s)/S (shear) and
+        -2 (g.s)/S (compression); the correction c (L - D) of ``null_mode_damping`` adds -c l(k) + c (g.s)/S
+        to both, l(k) = (2d/(lambda n0)) sum_j w_j (1 - cos(k.r_j)) the MPS Laplacian's symbol. The
+        extremes over the Brillouin zone [0, pi/l0]^d (the symbols are even in each component of k) are
+        found on a grid, then refined with L-BFGS-B.
         """
         got = self._spectra.get(re)
         if got is not None:
             return got
         from scipy.optimize import minimize
 
-        l0, d = self.l0, self.dim
+        l0, d, c = self.l0, self.dim, self.params.null_mode_damping
         off = lattice_offsets(l0, re, d)
         r = np.linalg.norm(off, axis=1)
         wg = self.operator_weight(r, re)
         a_g = (d / np.sum(wg)) * wg[:, None] * off / r[:, None] ** 2          # g(k) = sin(k.r) @ a_g, 1/m
         a_s = -self.kernel.derivative(r, re, d)[:, None] * off / r[:, None]   # s(k) = sin(k.r) @ a_s
+        a_l = self._laplacian_coef(re) * wg                                   # l(k) = (1 - cos(k.r)) @ a_l
         S = float(np.sum(self.kernel.weight(r, re, d))) + (self.self_weight(re) if self.params.self_term else 0.0)
         kx = off / l0  # k in units of 1/l0
 
-        def gs(k):
-            sn = np.sin(np.atleast_2d(k) @ kx.T)
-            return np.sum((sn @ a_g) * (sn @ a_s), axis=1)
+        def rates(k):  # the decay rates of the compression and the shear branch, per unit nu
+            phase = np.atleast_2d(k) @ kx.T
+            sn = np.sin(phase)
+            gs = np.sum((sn @ a_g) * (sn @ a_s), axis=1) / S
+            lap = (1.0 - np.cos(phase)) @ a_l
+            return np.stack([(2.0 - c) * gs + c * lap, (1.0 - c) * gs + c * lap])
 
         axis = np.linspace(0.0, np.pi, 61 if d == 2 else 25)
         grid = np.stack(np.meshgrid(*[axis] * d, indexing="ij"), axis=-1).reshape(-1, d)
-        values = gs(grid)
+        values = rates(grid)
         bounds = [(0.0, np.pi)] * d
-        hi = minimize(lambda k: -gs(k)[0], grid[np.argmax(values)], bounds=bounds, method="L-BFGS-B")
-        lo = minimize(lambda k: gs(k)[0], grid[np.argmin(values)], bounds=bounds, method="L-BFGS-B")
-        gs_max = max(-float(hi.fun), float(values.max()))
-        gs_min = min(float(lo.fun), float(values.min()))
-        got = (2.0 * gs_max / S, max(-2.0 * gs_min / S, 0.0))
+        decay, slowest = float(values.max()), float(values.min())
+        for b in range(2):
+            hi = minimize(lambda k: -rates(k)[b, 0], grid[np.argmax(values[b])], bounds=bounds, method="L-BFGS-B")
+            lo = minimize(lambda k: rates(k)[b, 0], grid[np.argmin(values[b])], bounds=bounds, method="L-BFGS-B")
+            decay, slowest = max(decay, -float(hi.fun)), min(slowest, float(lo.fun))
+        got = (decay, max(-slowest, 0.0))
         self._spectra[re] = got
         return got
 

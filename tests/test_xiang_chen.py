@@ -503,6 +503,39 @@ def test_viscous_spectrum_matches_the_operator_on_a_periodic_lattice(re_l0, weig
         assert ev.real.max() < 1e-12 * decay  # re = 2.1 l0: g.s >= 0 everywhere
 
 
+def row_alternating(n: int) -> np.ndarray:
+    """u_x = (-1)^row on the n x n lattice of periodic_jacobian (particle (a, b) = index a n + b)."""
+    u = np.zeros((n * n, 2))
+    u[:, 0] = (-1.0) ** (np.arange(n * n) % n)
+    return u.ravel()
+
+
+@pytest.mark.parametrize("damping", [0.0, 0.05, 1.0])
+def test_null_mode_damping_sees_the_row_alternating_mode_and_keeps_the_spectrum_exact(damping):
+    """Eq. (8) cannot see u_x = (-1)^row (g = s = 0 at k = (0, pi)/l0): J u = 0 exactly. The compact
+    correction c (L - D) damps it at c times the MPS Laplacian's rate, l(k) = 4 (2d/(lambda n0)) sum of
+    w over the odd rows, and viscous_spectrum still bounds the matrix's eigenvalues (same grid
+    argument as above, bound 0.975) and, for c > 0, has no growing mode left."""
+    l0, re, n = 0.01, 0.031, 16
+    ops = operators(l0, 2, null_mode_damping=damping)
+    J = periodic_jacobian(ops, n, re, l0)
+    mode = row_alternating(n)
+    out = J @ mode
+    assert np.abs(out[1::2]).max() <= 1e-9 * np.abs(J).max()  # no u_y appears: an eigenvector
+    rate = -out[0::2] / mode[0::2]
+    off = lattice_offsets(l0, re, 2)
+    odd = np.rint(off[:, 1] / l0) % 2 == 1
+    n0, lam = ops.constants(re)
+    expected = damping * (2 * 2 / (lam * n0)) * 2 * np.sum(ops.operator_weight(np.linalg.norm(off[odd], axis=1), re))
+    np.testing.assert_allclose(rate, expected, rtol=1e-9, atol=1e-9 * np.abs(J).max())
+    ev = np.linalg.eigvals(J)
+    decay, growth = ops.viscous_spectrum(re)
+    assert -ev.real.min() <= decay * (1 + 1e-9) and -ev.real.min() > 0.975 * decay
+    assert ev.real.max() <= growth + 1e-9 * decay
+    if damping > 0:
+        assert growth == 0.0
+
+
 @pytest.mark.parametrize("weight", WEIGHTS)
 @pytest.mark.parametrize("re_l0", [3.1, 2.1])
 def test_explicit_viscous_limit_is_stable_below_and_unstable_above(re_l0, weight):
@@ -577,6 +610,6 @@ def test_the_plugins_are_registered_through_entry_points(registry):
     assert registry.get("kernel", "cubic_spline") is CubicSpline
     assert registry.get("operators", "xiang_chen") is XiangChenOperators
     names = [p.name for p in registry.parameters("operators", "xiang_chen")]
-    assert names == ["self_term", "gradient_weight", "gradient_correction", "wall_stress"]
+    assert names == ["self_term", "gradient_weight", "gradient_correction", "wall_stress", "null_mode_damping"]
     with pytest.raises(Exception):
         XiangChenOperators(gradient_weight="spline")  # unknown choices are errors
