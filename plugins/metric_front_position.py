@@ -1,7 +1,10 @@
 """Surge-front position of a dam break, against tabulated data (Martin & Moyce 1952; Koshizuka & Oka 1996).
 
 The front z is the largest horizontal coordinate of the fluid particles plus l0/2 (a particle
-stands for the cell around it), measured from the wall the column leans on (x = 0). In the
+stands for the cell around it), measured from the wall the column leans on (x = 0). With
+``attached`` = k > 0 only particles with at least k fluid neighbours closer than 1.5 l0 count: a
+droplet thrown ahead of the surge is not its front (the furthest particle of all is sampled too,
+as the series ``front_tip``). In the
 dimensionless form of Martin & Moyce, Z = z/L and T = t sqrt(2 g / L), L the column width.
 
 Errors at each data point T_k <= ``max_time``: e_k = (Z_sim(T_k) - Z_k)/Z_k. Simulations lead this
@@ -45,12 +48,29 @@ class FrontPosition(mpsph.Metric):
         length: str = mpsph.param("column_width", unit="1", description="the scene length L that Z and T are scaled by")
         max_time: float = mpsph.param(3.5, unit="1", gt=0, description="last dimensionless time T of the comparison")
         max_shift: float = mpsph.param(1.0, unit="1", ge=0, description="largest time shift (in T) the fit may use")
+        attached: int = mpsph.param(0, unit="1", ge=0, description="fluid neighbours within 1.5 l0 a particle "
+                                    "needs to count as the front (0: the furthest particle)")
         report_times: tuple[Annotated[float, Field(ge=0)], ...] = mpsph.param(
             (), unit="s", description="times at which the front goes into the summary as front_at_<t>s")
 
     def sample(self, state, scene):
-        fluid = state.kind == mpsph.FLUID
-        return {"front": float(np.max(state.x[fluid, 0]) + 0.5 * scene.l0)}
+        x = state.x[state.kind == mpsph.FLUID]
+        half = 0.5 * scene.l0
+        tip = float(np.max(x[:, 0]))
+        k = self.params.attached
+        if k == 0:
+            return {"front": tip + half}
+        from scipy.spatial import cKDTree
+
+        order = np.argsort(-x[:, 0])
+        tree = cKDTree(x)
+        for start in range(0, len(order), 64):  # the front is almost always among the first few
+            block = order[start:start + 64]
+            counts = np.array([len(c) - 1 for c in tree.query_ball_point(x[block], 1.5 * scene.l0)])
+            hit = np.flatnonzero(counts >= k)
+            if hit.size:
+                return {"front": float(x[block[hit[0]], 0]) + half, "front_tip": tip + half}
+        return {"front": tip + half, "front_tip": tip + half}
 
     def sample_times(self):
         return tuple(self.params.report_times)

@@ -1,0 +1,94 @@
+"""Wall treatments of the viscous term (mpsph.walls): ghost velocities, kinds, surface points."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpsph.scene import container, lattice
+from mpsph.state import DUMMY, FLUID, WALL
+from mpsph.walls import box_surface, ghost_velocities, viscous_kinds
+
+L0 = 0.01
+
+
+def tank(l0=L0, width=0.3, height=0.2):
+    """A box of fluid in a container of 4 layers (2 WALL, 2 DUMMY): walls half a spacing outside."""
+    xw, kw = container([0.0, 0.0], [width, height], l0, 4, 2)
+    xf = lattice([0.0, 0.0], [width, height], l0)
+    x = np.vstack([xf, xw])
+    kind = np.concatenate([np.full(len(xf), FLUID), kw]).astype(np.int8)
+    return x, kind, box_surface(x, kind, [0.0, 0.0], [width, height + 1.0])
+
+
+def test_box_surface_is_the_nearest_point_of_the_box():
+    x, kind, s = tank()
+    assert np.all(np.isnan(s[kind == FLUID]))
+    solid = kind != FLUID
+    d = np.linalg.norm(s[solid] - x[solid], axis=1)
+    # the first layer lies half a spacing outside, the fourth 3.5; corners lie up to 3.5 sqrt(2)
+    assert d.min() == pytest.approx(0.5 * L0) and d.max() == pytest.approx(3.5 * np.sqrt(2) * L0)
+    floor = solid & (x[:, 0] > 0) & (x[:, 0] < 0.3)
+    np.testing.assert_allclose(s[floor, 1], 0.0)
+    np.testing.assert_allclose(s[floor, 0], x[floor, 0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(a=st.floats(-2.0, 2.0), b=st.floats(-2.0, 2.0), c=st.floats(-1.0, 1.0))
+def test_ghosts_continue_a_linear_shear_flow_through_the_floor(a, b, c):
+    """u_x = a y + c, u_y = b y: far from the side walls a floor particle at depth d gets the odd
+    continuation -u(+d) about the plane y = 0 through the wall velocity 0.
+
+    The Shepard average (support 1.5 l0) reproduces a linear field where the mirror point's
+    neighbourhood is symmetric (exact to round-off for the deeper layers); the first layer's mirror
+    point is the bottom fluid row, whose only off-row neighbour lies above: it reads u at
+    y = 0.5606 l0 instead of 0.5 l0 (weights 1 and 0.074 of the cubic spline at 0 and l0), a bias
+    of 0.061 l0 in y, bound 0.07 l0."""
+    x, kind, s = tank()
+    u = np.zeros_like(x)
+    fluid = kind == FLUID
+    u[fluid, 0] = a * x[fluid, 1] + c
+    u[fluid, 1] = b * x[fluid, 1]
+    g = ghost_velocities(x, u, kind, s, L0, np.zeros(2), np.array([-1.0, -1.0]))
+    floor = (kind != FLUID) & (x[:, 0] > 0.08) & (x[:, 0] < 0.22) & (x[:, 1] < 0)
+    # the mirror point of a floor particle at depth d (y = -d) is y = +d: ghost = -u(+d)
+    first = floor & (x[:, 1] > -L0)
+    deep = floor & ~first
+    np.testing.assert_allclose(g[deep, 0], -(a * -x[deep, 1] + c), atol=1e-9)
+    np.testing.assert_allclose(g[deep, 1], -(b * -x[deep, 1]), atol=1e-9)
+    np.testing.assert_allclose(g[first, 0], -(a * 0.5 * L0 + c), atol=0.07 * abs(a) * L0 + 1e-12)
+    np.testing.assert_allclose(g[first, 1], -(b * 0.5 * L0), atol=0.07 * abs(b) * L0 + 1e-12)
+    np.testing.assert_array_equal(g[fluid], u[fluid])
+
+
+def test_a_wall_particle_on_the_surface_keeps_the_wall_velocity():
+    """Channel-type walls whose first layer lies on the surface: d = 0 gives u_w, not -u_fluid."""
+    xf = lattice([0.0, 0.5 * L0], [0.2, 0.1 - 0.5 * L0], L0)
+    xw = lattice([0.0, -0.5 * L0], [0.2, 0.5 * L0], L0)  # y = 0: on the surface
+    x = np.vstack([xf, xw])
+    kind = np.concatenate([np.full(len(xf), FLUID), np.full(len(xw), WALL)]).astype(np.int8)
+    u = np.zeros_like(x)
+    u[: len(xf), 0] = 1.0
+    u[len(xf):, 0] = 0.25  # a moving wall
+    s = box_surface(x, kind, [-np.inf, 0.0], [np.inf, 1.0])
+    g = ghost_velocities(x, u, kind, s, L0, np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(g[len(xf):, 0], 0.25)
+
+
+def test_walls_far_from_fluid_keep_their_velocity():
+    x, kind, s = tank()
+    fluid = kind == FLUID
+    x = x.copy()
+    x[fluid, 1] += 1.0  # lift the fluid out of reach
+    u = np.ones_like(x)
+    u[~fluid] = 0.0
+    g = ghost_velocities(x, u, kind, s, L0, np.zeros(2), np.array([-1.0, -1.0]))
+    np.testing.assert_array_equal(g[~fluid], 0.0)
+
+
+def test_viscous_kinds():
+    kind = np.array([FLUID, WALL, DUMMY], np.int8)
+    np.testing.assert_array_equal(viscous_kinds(kind, "mirror"), [FLUID, WALL, WALL])
+    np.testing.assert_array_equal(viscous_kinds(kind, "free_slip"), [FLUID, DUMMY, DUMMY])
+    assert viscous_kinds(kind, "no_slip") is kind
