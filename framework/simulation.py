@@ -7,7 +7,7 @@ One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves proje
                     implicit viscous step instead (I/dt - K) u* = u^n/dt + g, K_ij = k_ij the
                     operator set's linear viscous form with mu lagged (backward Euler, CG); walls
                     enter as ``Method.wall_velocity`` says (no_slip, mirror, free_slip: mpsph.walls)
-3. ``predict``      u* = u^n + dt (a_visc + g), x* = x^n + dt u*   (fluid particles)
+3. ``predict``      u* = u^n + dt (a_visc + g) (explicit; implicit: u* from the solve), x* = x^n + dt u*
 4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity
 5. ``free_surface`` (only if the scene has a free surface) flags at x*
 6. ``pressure``     the pressure solver writes p and corrects u and x
@@ -191,7 +191,8 @@ class Simulation:
                 else:
                     acc += ops.viscous_acceleration(pairs, u_seen, st.mu, self.rho)
         with timer("predict"):
-            acc[fluid] += self.scene.gravity
+            if not implicit:  # an implicit viscous step has the body force in its right-hand side
+                acc[fluid] += self.scene.gravity
             st.u[fluid] += dt * acc[fluid]
             st.x[fluid] += dt * st.u[fluid]
             if self.moving_walls:
@@ -213,7 +214,8 @@ class Simulation:
         return info
 
     def _implicit_viscous(self, pairs, u_seen: np.ndarray, dt: float, fluid: np.ndarray) -> None:
-        """Backward Euler for the viscous term: (I/dt + A) u = u^n/dt + (wall terms), A the negated K;
+        """Backward Euler for the viscous term: (I/dt + A) u* = u^n/dt + g + (wall terms), A the negated K
+        (the body force inside the solve: a steady state does not depend on dt);
         the walls enter with the velocities ``u_seen`` of the wall treatment (ghosts lagged from u^n)."""
         st = self.state
         k = self.method.operators.viscous_coefficients(pairs, st.mu, self.rho)
@@ -221,7 +223,7 @@ class Simulation:
         row_of[fluid] = np.arange(int(fluid.sum()))
         with self.timer("viscous_assembly"):
             A = pairwise_matrix(pairs.indptr, pairs.indices, k, row_of, np.zeros(st.n, dtype=bool), 1.0 / dt)
-            rhs = st.u[fluid] / dt
+            rhs = st.u[fluid] / dt + self.scene.gravity
             if self.moving_walls or self.method.wall_velocity == "mirror":  # walls enter with a known velocity
                 rows = pairs.rows()
                 known = fluid[rows] & ~fluid[pairs.indices] & (k != 0)

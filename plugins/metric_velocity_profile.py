@@ -4,12 +4,36 @@ Poiseuille (body force f, G = rho f, half-gap h, y from the lower wall; Bingham 
 and plastic viscosity mu_B, tau_B = 0 for a Newtonian fluid, ../shared/REFERENCE.md section 6):
 plug half-width y0 = tau_B/G about the centreline; for y <= h - y0,
 u = (G (h y - y^2/2) - tau_B y)/mu_B, and the plug moves at U = (G h - tau_B)^2/(2 mu_B G).
-Couette (top wall at speed U, gap H): u = U y/H.
+Couette (top wall at speed U, gap H, no body force): u = U y/H, and the shear stress is uniform,
+mu(U/H) U/H for any rheology mu(|gamma|).
 
 The profile is the mean u_x of the fluid particles in each row of the initial lattice (y from the
-lower wall plane, y = 0), at the last sample. The error is the RMS over the layers of u - u_exact, relative to the largest exact
-speed; the plug half-width is where the simulated profile comes within ``plug_tolerance`` of its
-maximum.
+lower wall plane, y = 0), at the last sample or, with ``window`` > 0, averaged over the samples of
+the last ``window`` seconds (rows sliding past each other make the instantaneous profile flicker).
+The error is the RMS over the rows of u - u_exact, relative to the plug (centreline) speed of a
+Poiseuille flow or to the wall speed of a Couette flow.
+
+Plug half-width (Poiseuille). In the sheared zone the exact shear rate is
+|du/dy| = (G s - tau_B)/mu_B, s = |y - h| the distance from the centreline: linear in s, zero at the
+yield surface s = y0. ``plug_half_width`` is where the straight line fitted (least squares) to the
+simulated shear rate of the sheared zone meets zero. The shear rate is the one-sided difference of
+neighbouring rows, at their midpoint (exact for the piecewise-quadratic profile wherever both rows
+are sheared); the fit takes the midpoints whose rate is at least ``shear_fit`` of the largest one, so
+the midpoint that straddles the yield surface (at most l0/(2 (h - y0)) of the largest rate) and the
+plug are left out. On the exact profile sampled on the rows this gives y0 to round-off at any
+resolution. Threshold definitions do not: "the rows within x of the top speed" reaches
+sqrt(x) (h - y0) beyond the yield surface (0.7 l0 for x = 1%, h - y0 = 7 l0, and more as l0
+shrinks) and counts whole rows (up to l0/2 more); "|du/dy| below a fraction f of its maximum"
+reaches f (h - y0) beyond it. The latter is still reported, as ``plug_rigid_half_width``
+(f = ``plug_tolerance``, interpolated between midpoints), because it shows how far the simulated
+profile is actually flat: the MPS strain rate of the rows just inside the plug sees the sheared rows
+beside them, so the corner of the profile is rounded over about one row.
+
+Couette stress. ``profile_shear_rate`` is the slope of the least-squares line through the rows at
+least ``wall_band`` rows from either wall; ``profile_stress`` is the mean viscosity of the fluid
+particles in those rows (the simulation's own mu, from its strain-rate stage) times that slope: the
+stress the viscous term carries across the channel. Both are sampled and averaged over the window;
+``profile_stress_exact`` is mu(U/H) U/H of the study's rheology.
 """
 from __future__ import annotations
 
@@ -26,12 +50,23 @@ class VelocityProfile(mpsph.Metric):
     class Params(mpsph.Params):
         flow: str = mpsph.param("poiseuille", unit="1", pattern="^(poiseuille|couette)$",
                                 description="the analytical flow: poiseuille (body force) or couette (moving wall)")
-        plug_tolerance: float = mpsph.param(0.01, unit="1", gt=0, lt=1,
-                                            description="a layer is in the plug within this fraction of the top speed")
+        window: float = mpsph.param(0.0, unit="s", ge=0,
+                                    description="average the profile (and the Couette stress) over the samples "
+                                                "of the last window seconds; 0: the last sample only")
+        plug_tolerance: float = mpsph.param(0.05, unit="1", gt=0, lt=1,
+                                            description="plug_rigid_half_width: the plug is where |du/dy| is below "
+                                                        "this fraction of its maximum")
+        shear_fit: float = mpsph.param(0.25, unit="1", gt=0, lt=1,
+                                       description="plug_half_width: fit the shear rates of at least this fraction "
+                                                   "of the maximum (the sheared zone)")
+        wall_band: int = mpsph.param(3, unit="1", ge=0,
+                                     description="Couette: rows next to each wall left out of the shear rate and "
+                                                 "stress (the wall's stencil)")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)
         self.profile: tuple[np.ndarray, np.ndarray] | None = None
+        self.history: list[tuple[float, np.ndarray]] = []
 
     def sample(self, state, scene):
         fluid = state.kind == mpsph.FLUID
@@ -40,9 +75,20 @@ class VelocityProfile(mpsph.Metric):
         layers = np.unique(np.rint((y0 - base) / scene.l0).astype(int))
         y = base + layers * scene.l0
         index = np.rint((state.x[fluid, 1] - base) / scene.l0).astype(int)
-        u = np.array([state.u[fluid, 0][index == k].mean() if np.any(index == k) else np.nan for k in layers])
+        ux = state.u[fluid, 0]
+        u = np.array([ux[index == k].mean() if np.any(index == k) else np.nan for k in layers])
         self.profile = (y, u)
-        return {"profile_u_max": float(np.nanmax(u))}
+        self.history.append((float(state.t), u))
+        out = {"profile_u_max": float(np.nanmax(u))}
+        if self.params.flow == "couette":
+            gap = scene.lengths["gap"]
+            band = self.params.wall_band * scene.l0
+            inner = (y > band + 0.5 * scene.l0) & (y < gap - band - 0.5 * scene.l0) & np.isfinite(u)
+            slope = float(np.polyfit(y[inner], u[inner], 1)[0]) if inner.sum() >= 2 else np.nan
+            rows = np.isin(index, layers[inner])
+            mu = float(np.mean(state.mu[fluid][rows])) if rows.any() else np.nan
+            out |= {"profile_shear_rate": slope, "profile_stress": mu * abs(slope)}
+        return out
 
     def exact(self, y, case):
         scene, rheology = case.scene, case.rheology
@@ -58,23 +104,105 @@ class VelocityProfile(mpsph.Metric):
         sheared = np.minimum(s, max(h - tau / G, 0.0))
         return (G * (h * sheared - sheared**2 / 2) - tau * sheared) / mu
 
-    def evaluate(self, series, case):
+    def _window(self, t: np.ndarray) -> np.ndarray:
+        """Which samples (times t) fall in the averaging window (the last one if window = 0)."""
+        if self.params.window <= 0 or t.size == 0:
+            return np.arange(t.size) == t.size - 1
+        return t >= t[-1] - self.params.window - 1e-9 * max(abs(t[-1]), 1.0)
+
+    def mean_profile(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(y, u) of the rows, u averaged over the window (m, m/s)."""
         if self.profile is None:
+            return None
+        t = np.array([s[0] for s in self.history])
+        keep = self._window(t)
+        return self.profile[0], np.nanmean(np.array([s[1] for s, k in zip(self.history, keep) if k]), axis=0)
+
+    def evaluate(self, series, case):
+        mean = self.mean_profile()
+        if mean is None:
             return {}
-        y, u = self.profile
+        y, u = mean
         exact = self.exact(y, case)
-        scale = float(np.max(np.abs(exact)))
+        wall_speed = float(np.max(np.abs(case.scene.u[:, 0])))
+        scale = wall_speed if self.params.flow == "couette" else float(np.max(np.abs(exact)))
         out = {"profile_error_rms": float(np.sqrt(np.nanmean((u - exact) ** 2)) / scale),
                "profile_error_max": float(np.nanmax(np.abs(u - exact)) / scale),
                "profile_speed_max": float(np.nanmax(u)), "profile_speed_exact": scale,
                "profile": [{"y": float(a), "u": float(b), "u_exact": float(c)} for a, b, c in zip(y, u, exact)]}
+        l0 = case.scene.l0
         if self.params.flow == "poiseuille":
             h = case.scene.lengths["half_gap"]
-            plug = np.abs(u - np.nanmax(u)) <= self.params.plug_tolerance * np.nanmax(u)
-            out["plug_half_width"] = float(np.sum(plug) * case.scene.l0 / 2)
-            out["plug_half_width_exact"] = float(min(getattr(case.rheology.params, "yield_stress", 0.0)
-                                                     / (case.density * case.scene.gravity[0]), h))
+            width = plug_half_width(y, u, h, self.params.shear_fit)
+            exact_width = float(min(getattr(case.rheology.params, "yield_stress", 0.0)
+                                    / (case.density * case.scene.gravity[0]), h))
+            out |= {"plug_half_width": width, "plug_half_width_exact": exact_width,
+                    "plug_half_width_error_l0": (width - exact_width) / l0,
+                    "plug_rigid_half_width": rigid_half_width(y, u, h, self.params.plug_tolerance)}
+        else:
+            t = np.asarray(series.get("t", []), dtype=float)
+            keep = self._window(t)
+            rate_exact = wall_speed / case.scene.lengths["gap"]
+            stress_exact = float(case.rheology.viscosity(np.array([rate_exact]))[0] * rate_exact)
+            rate = float(np.nanmean(np.asarray(series["profile_shear_rate"])[keep])) if keep.any() else np.nan
+            stress = float(np.nanmean(np.asarray(series["profile_stress"])[keep])) if keep.any() else np.nan
+            out |= {"profile_shear_rate": rate, "profile_shear_rate_exact": rate_exact,
+                    "profile_shear_rate_error": rate / rate_exact - 1.0,
+                    "profile_stress": stress, "profile_stress_exact": stress_exact,
+                    "profile_stress_error": stress / stress_exact - 1.0}
         return out
+
+
+def _midpoint_rates(y: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(s, |du/dy|) at the midpoints of neighbouring rows, s = |y - h| the distance from the centreline."""
+    ok = np.isfinite(u)
+    y, u = y[ok], u[ok]
+    mid = 0.5 * (y[1:] + y[:-1])
+    return np.abs(mid - h), np.abs(np.diff(u) / np.diff(y))
+
+
+def plug_half_width(y: np.ndarray, u: np.ndarray, h: float, fit: float = 0.25) -> float:
+    """Where the line fitted to the sheared zone's shear rate |du/dy|(s) meets zero (m; module docstring).
+
+    The sheared zone is the row midpoints whose rate is at least ``fit`` of the largest one; NaN if
+    fewer than two, 0 if the line meets zero beyond the centreline (no plug, a Newtonian fluid).
+    """
+    s, g = _midpoint_rates(y, u, h)
+    use = g >= fit * g.max() if g.size else np.zeros(0, dtype=bool)
+    if use.sum() < 2 or np.ptp(s[use]) == 0:
+        return float("nan")
+    slope, intercept = np.polyfit(s[use], g[use], 1)
+    if slope <= 0:
+        return float("nan")
+    return float(min(max(-intercept / slope, 0.0), h))
+
+
+def rigid_half_width(y: np.ndarray, u: np.ndarray, h: float, tolerance: float) -> float:
+    """Half-width (m) of the region about the centreline where |du/dy| < tolerance x its maximum.
+
+    Going outward from the centreline on each side, the first midpoint above the threshold and the
+    one before it are interpolated linearly; the two sides are averaged.
+    """
+    s, g = _midpoint_rates(y, u, h)
+    if g.size == 0:
+        return float("nan")
+    level = tolerance * g.max()
+    yf = y[np.isfinite(u)]
+    mid = 0.5 * (yf[1:] + yf[:-1])
+    sides = []
+    for side in (mid < h, mid > h):
+        ss, gg = s[side], g[side]
+        order = np.argsort(ss)
+        ss, gg = ss[order], gg[order]
+        above = np.flatnonzero(gg > level)
+        if above.size == 0:
+            sides.append(h)
+        elif above[0] == 0:  # already above at the first midpoint: interpolate from |du/dy| = 0 at s = 0
+            sides.append(float(ss[0] * level / gg[0]))
+        else:
+            k = above[0]
+            sides.append(float(ss[k - 1] + (level - gg[k - 1]) * (ss[k] - ss[k - 1]) / (gg[k] - gg[k - 1])))
+    return float(np.mean(sides))
 
 
 @mpsph.hookimpl

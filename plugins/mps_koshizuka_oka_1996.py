@@ -11,8 +11,24 @@ initial square/cubic lattice for that re, :mod:`mpsph.lattice_constants`):
 - divergence         <div u>_i = (d/n0) sum_j (u_j - u_i) . r_ij w_ij / |r_ij|^2
 - Laplacian          <lap phi>_i = (2d/(lambda n0)) sum_j (phi_j - phi_i) w_ij
 - viscous term       (1/rho) (2d/(lambda n0)) sum_j mu_ij (u_j - u_i) w_ij, mu_ij the arithmetic or
-                     harmonic mean of mu_i and mu_j ("traditional MPS" for a variable viscosity)
+                     harmonic mean of mu_i and mu_j ("traditional MPS" for a variable viscosity);
+                     for a fluid-wall pair either that mean with the wall particle's own mu
+                     (``wall_viscosity = "mean"``) or the fluid particle's mu (``"fluid"``, below)
 Dummy particles count in the number density only; every other sum skips them.
+
+The viscosity of a wall particle: the gradient above has no wall rows, so the core's strain-rate
+stage gives every wall particle mu(0), the largest viscosity of a shear-dependent law (2500 Pa s
+for Papanastasiou with tau_B = 25 Pa, m = 100 s). With ``wall_viscosity = "mean"`` that value enters
+the mean mu_ij of every fluid-wall pair (arithmetic: about mu(0)/2, harmonic: about 2 mu_i), which
+couples the fluid to the wall far too strongly: the rows next to the wall stick to it. Steady
+channel flows of classic MPS, 2D, re = 2.1 l0, implicit viscous step (studies/couette.yaml,
+studies/bingham_poiseuille.yaml): Couette of a Papanastasiou Bingham fluid (tau_B = 25 Pa,
+mu_B = 0.07 Pa s, m = 100 s) at 100 1/s, 16 particles across: wall stress +22%, interior shear
+rate +82% (harmonic mean: +5%, +18%); with ``"fluid"`` +1.1% and -0.4%. Bingham plane Poiseuille,
+y0/h = 0.6, 40 across, harmonic mean: plug speed -26% (``"fluid"``: +0.3%).
+``"fluid"`` (the default) takes mu_ij = mu_i of the fluid particle for a pair with a WALL particle (the wall
+particle sits on the wall plane, so the segment between them is fluid); it changes nothing for a
+Newtonian fluid.
 
 Pressure Poisson equation (projection; the 2014 Koshizuka-lab textbook code for its structure):
     <lap p>_i - (rho c / dt^2) p_i = -gamma (rho/dt^2) (n*_i - n0)/n0                (number_density)
@@ -220,7 +236,7 @@ def _apply_pairwise(indptr, indices, kind, k, u):
 
 
 @nb.njit(cache=True, parallel=True)
-def _viscous_coefficients(indptr, indices, w, kind, mu, coef, harmonic):
+def _viscous_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid):
     out = np.zeros(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
         if kind[i] == 2:
@@ -229,7 +245,11 @@ def _viscous_coefficients(indptr, indices, w, kind, mu, coef, harmonic):
             j = indices[k]
             if kind[j] == 2:
                 continue
-            if harmonic:
+            if wall_fluid and kind[i] == 0 and kind[j] == 1:
+                mij = mu[i]
+            elif wall_fluid and kind[i] == 1 and kind[j] == 0:
+                mij = mu[j]
+            elif harmonic:
                 s = mu[i] + mu[j]
                 mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
             else:
@@ -257,6 +277,9 @@ class MPSOperators(mpsph.OperatorSet):
     class Params(mpsph.Params):
         viscosity_mean: Literal["arithmetic", "harmonic"] = mpsph.param(
             "arithmetic", unit="1", description="pairwise mean mu_ij of the viscous Laplacian")
+        wall_viscosity: Literal["mean", "fluid"] = mpsph.param(
+            "fluid", unit="1", description="mu_ij of a fluid-wall pair: the pairwise mean with the wall particle's mu "
+            "(mu(0) from the strain-rate stage: far too stiff for a shear-thinning law) or the fluid particle's mu")
         gradient_correction: Literal["minimum", "none"] = mpsph.param(
             "minimum", unit="1", description="pressure gradient relative to the neighbourhood minimum (1998) or to p_i")
         corrective_matrix: bool = mpsph.param(
@@ -319,9 +342,11 @@ class MPSOperators(mpsph.OperatorSet):
         return _apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
 
     def viscous_coefficients(self, pairs, mu, rho):
-        """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u."""
+        """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u
+        (mu_ij of a fluid-wall pair as ``wall_viscosity`` says)."""
         return _viscous_coefficients(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu,
-                                     self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic")
+                                     self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
+                                     self.params.wall_viscosity == "fluid")
 
     def explicit_viscous_limit(self, re, nu_max):
         """Forward-Euler bound dt <= 2 / (nu_max |lambda_max|) of the MPS Laplacian on the lattice.

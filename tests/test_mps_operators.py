@@ -291,6 +291,34 @@ def test_viscous_acceleration_of_uniform_and_parabolic_velocity(re_l0, mean):
     assert np.all(acc[inner, 1] == 0.0)
 
 
+@pytest.mark.parametrize("mean", ["arithmetic", "harmonic"])
+def test_wall_viscosity_fluid_takes_the_fluid_particles_mu_on_wall_pairs(mean):
+    """wall_viscosity = "fluid": a fluid-wall pair takes mu_i of its fluid particle (both directions);
+    every other pair keeps the pairwise mean, and a uniform mu gives the same coefficients either way."""
+    rng = np.random.default_rng(7)
+    l0, rho = 0.01, 1000.0
+    x = jittered_cloud(rng, l0)
+    kind = rng.choice([FLUID, WALL, DUMMY], size=len(x), p=[0.5, 0.3, 0.2]).astype(np.int8)
+    pairs = make_pairs(x, 2.1 * l0, kind)
+    mu = rng.uniform(0.01, 100.0, size=len(x))
+    mean_k = operators(l0, 2, viscosity_mean=mean).viscous_coefficients(pairs, mu, rho)
+    fluid_k = operators(l0, 2, viscosity_mean=mean, wall_viscosity="fluid").viscous_coefficients(pairs, mu, rho)
+    i, j = pairs.rows(), pairs.indices
+    lap = operators(l0, 2).laplacian_coefficients(pairs)  # (2d/(lambda n0)) w_ij, dummy pairs 0
+    fw = (kind[i] == FLUID) & (kind[j] == WALL)
+    wf = (kind[i] == WALL) & (kind[j] == FLUID)
+    assert fw.any() and wf.any()
+    # one product of the same factors: equal to round-off
+    np.testing.assert_allclose(fluid_k[fw], lap[fw] * mu[i[fw]] / rho, rtol=1e-12)
+    np.testing.assert_allclose(fluid_k[wf], lap[wf] * mu[j[wf]] / rho, rtol=1e-12)
+    other = ~(fw | wf)
+    assert np.all(fluid_k[other] == mean_k[other])
+    uniform = np.full(len(x), 0.3)
+    assert np.array_equal(operators(l0, 2, viscosity_mean=mean).viscous_coefficients(pairs, uniform, rho),
+                          operators(l0, 2, viscosity_mean=mean, wall_viscosity="fluid")
+                          .viscous_coefficients(pairs, uniform, rho))
+
+
 # ----------------------------------------------------------------------------- explicit viscous time step
 
 @pytest.mark.parametrize("re_l0", RADII)

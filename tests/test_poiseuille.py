@@ -1,13 +1,43 @@
-"""Plane Poiseuille flow of a Newtonian fluid: the MPS viscous term, explicit and implicit.
+"""Plane Poiseuille flow (REFERENCE.md section 6): a Newtonian fluid, and a Bingham fluid (issue 4).
 
-Bound: the steady velocity profile within 2% of u = G (h y - y^2/2)/mu (RMS over the channel,
-relative to the centreline speed), with 20 particles across the gap (issue 3's bound for the
-Newtonian case). Measured here: 1.3% explicit, 1.7% implicit (MPS Laplacian error near the walls).
+Newtonian (studies/poiseuille.yaml): the steady velocity profile within 2% of
+u = G (h y - y^2/2)/mu (RMS over the channel, relative to the centreline speed), with 20 particles
+across the gap (issue 3's bound for the Newtonian case). Measured here: 1.3% explicit, 1.7% implicit
+(MPS Laplacian error near the walls; 0.4% of the implicit one is dt f / U, below).
+
+Bingham (studies/bingham_poiseuille.yaml): at y0/h = 0.3 and 0.6, the plug half-width within one
+particle spacing of y0 = tau_B/G, and the steady profile within 5% of the analytical one (RMS over the
+rows, relative to the plug speed U). The plug half-width is the metric's ``plug_half_width``: where
+the line fitted to the sheared zone's shear rate meets zero (plugins/metric_velocity_profile.py says
+why, and why the former "rows within 1% of the top speed" was biased: 3.5 l0 for the exact profile
+with y0 = 3 l0). Resolutions: y0/h = 0.3 at 20 particles across (7 sheared rows); y0/h = 0.6 needs
+40 across (8 sheared rows; at 20 across, 4 sheared rows, the profile is 9.4% off and the yield
+surface 0.57 l0 inside, measured), so it is a slow test. Time step T/200 (T = (h - y0)^2/nu_B): the
+core adds the body force after the implicit viscous solve, so the steady state is
+u_exact + dt f = u_exact + (2 dt/T) U, 1% here; :func:`test_bingham_poiseuille_large_dt` shows it.
+
+Measured (classic MPS, re = 2.1 l0, harmonic mean, wall_viscosity fluid, m = 100 s):
+    y0/h = 0.3, 20 across: RMS 0.88%, plug speed 1.013 U, plug half-width 3.16 l0 (exact 3), 1600 steps
+    y0/h = 0.3, 40 across: RMS 1.44%, 1.017 U, 6.22 l0 (exact 6), 1600 steps (slow)
+    y0/h = 0.6, 40 across: RMS 1.71%, 1.003 U, 12.45 l0 (exact 12), 2400 steps (slow)
+    y0/h = 0.3, 20 across, dt = T/20: RMS 12.6%, 1.133 U, 3.42 l0 (xfail: the core's splitting)
+The flat ("rigid") part of the simulated profile, |du/dy| < 5% of its maximum, is narrower:
+2.66, 6.17 and 10.85 l0 (the corner of the profile is rounded over about one row). With the
+operator set's defaults (arithmetic mean, wall_viscosity mean) y0/h = 0.3 at 20 across is 53% off
+(plug speed 0.40 U); y0/h = 0.6 at 40 across with the arithmetic mean 12.7% (0.86 U, half-width
+13.5 l0), with wall_viscosity mean 27% (0.74 U, 10.6 l0).
 """
 from __future__ import annotations
 
-from conftest import load
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from conftest import STUDIES, load
 from mpsph.runner import run_study
+from mpsph.study import parse_study
 
 
 def test_newtonian_poiseuille_profile(registry, tmp_path):
@@ -21,7 +51,120 @@ def test_newtonian_poiseuille_profile(registry, tmp_path):
         assert row["profile_error_rms"] < 0.02
         assert abs(row["profile_speed_max"] / row["profile_speed_exact"] - 1) < 0.03  # the plug speed itself
     stages = result.rows[0]
-    import json
-
     case = json.loads((tmp_path / stages["case"] / "case.json").read_text())
     assert "free_surface" not in case["stages"]  # a closed channel needs no free-surface detection
+
+
+# ----------------------------------------------------------------------------- Bingham fluid
+
+def bingham_study(registry, ratio: float, spacing: float, dt_over_T: float = 1 / 200, periods: float = 8.0):
+    """studies/bingham_poiseuille.yaml at y0/h = ratio, spacing l0 (m), dt = dt_over_T T, end = periods T."""
+    raw = copy.deepcopy(load("bingham_poiseuille.yaml", registry).raw)
+    law = raw["fluid"]["rheology"]
+    h, rho = raw["scene"]["half_gap"], raw["fluid"]["density"]
+    G = law["yield_stress"] / (ratio * h)
+    T = (h - ratio * h) ** 2 * rho / law["plastic_viscosity"]
+    dt = dt_over_T * T
+    every = max(1, round(0.1 / dt_over_T))  # samples every T/10 (whole steps)
+    raw["scene"]["body_force"] = G / rho
+    raw["resolutions"] = [spacing]
+    raw["time"] = {"end": periods * T, "dt": dt, "samples": every * dt, "snapshots": [0.0, periods * T]}
+    raw["metrics"][0]["window"] = T
+    return parse_study(raw, file="bingham_poiseuille.yaml", base_dir=STUDIES, registry=registry)
+
+
+def _bingham_row(registry, tmp_path, ratio, spacing, **time):
+    result = run_study(bingham_study(registry, ratio, spacing, **time), tmp_path, quiet=True)
+    row = result.rows[0]
+    assert row["status"] == "finished", row["diagnosis"]
+    l0 = row["spacing"]
+    print(f"\nBingham y0/h = {ratio}, l0 = {l0:g} m: RMS error {row['profile_error_rms']:.4f}, plug speed "
+          f"{row['profile_speed_max'] / row['profile_speed_exact']:.4f} U; plug half-width "
+          f"{row['plug_half_width'] / l0:.2f} l0 (exact {row['plug_half_width_exact'] / l0:.2f}, rigid part "
+          f"{row['plug_rigid_half_width'] / l0:.2f}); {row['steps']} steps, {row['wall_seconds']:.1f} s")
+    return row
+
+
+def _check_bingham(row):
+    assert abs(row["plug_half_width"] - row["plug_half_width_exact"]) < row["spacing"]
+    assert row["profile_error_rms"] < 0.05
+
+
+def test_bingham_poiseuille_y0_03(registry, tmp_path):
+    """y0/h = 0.3, 20 particles across (the study file as it is)."""
+    _check_bingham(_bingham_row(registry, tmp_path, 0.3, 0.001))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio, periods", [(0.3, 8.0), (0.6, 12.0)])
+def test_bingham_poiseuille_40_across(registry, tmp_path, ratio, periods):
+    """Both parameter sets at 40 particles across (the heavier plug of y0/h = 0.6 takes 12 T to settle)."""
+    _check_bingham(_bingham_row(registry, tmp_path, ratio, 0.0005, periods=periods))
+
+
+def test_bingham_poiseuille_large_dt(registry, tmp_path):
+    """The implicit step allows dt = T/20 (steady after the same 8 T in 160 steps): the body force is in
+    its right-hand side, so the steady state does not depend on dt (it was u_exact + dt f, 12.6% RMS,
+    while the core added the force after the solve)."""
+    _check_bingham(_bingham_row(registry, tmp_path, 0.3, 0.001, dt_over_T=1 / 20))
+
+
+def regularised_profile(y, h, G, tau, mu, m, points=20_001):
+    """Steady Poiseuille profile of the Papanastasiou law: the stress G s is exact (s = |y - h|), the
+    rate solves mu g + tau (1 - exp(-m g)) = G s (bisection), and u(s) = integral from s to h of g."""
+    s = np.linspace(0.0, h, points)
+    lo, hi = np.zeros_like(s), G * s / mu + 1e-300
+    for _ in range(100):  # the stress is increasing in g: bisection (2^-100 of the bracket)
+        mid = 0.5 * (lo + hi)
+        high = mu * mid + tau * -np.expm1(-m * mid) > G * s
+        hi, lo = np.where(high, mid, hi), np.where(high, lo, mid)
+    g = 0.5 * (lo + hi)
+    u_of_s = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * np.diff(s))])
+    u_of_s = u_of_s[-1] - u_of_s  # u = 0 at the wall, s = h
+    return np.interp(np.abs(y - h), s, u_of_s)
+
+
+@pytest.mark.parametrize("ratio, spacing", [(0.3, 0.001), (0.6, 0.0005)])
+def test_papanastasiou_exponent_is_large_enough(registry, ratio, spacing):
+    """The regularised law's own steady profile (m = 100 s) is far inside the bounds: the exponent is
+    large enough that the comparison with the ideal Bingham solution measures the method."""
+    from mpsph_plugins.metric_velocity_profile import plug_half_width
+
+    study = bingham_study(registry, ratio, spacing)
+    law = study.fluid.rheology.params
+    scene = study.scene.create(registry).build(spacing)
+    h, G = scene.lengths["half_gap"], study.fluid.density * scene.gravity[0]
+    y = np.unique(scene.x[scene.kind == 0, 1])
+    y0 = law.yield_stress / G
+    sheared = np.minimum(np.minimum(y, 2 * h - y), h - y0)
+    ideal = (G * (h * sheared - sheared**2 / 2) - law.yield_stress * sheared) / law.plastic_viscosity
+    U = float(ideal.max())
+    reg = regularised_profile(y, h, G, law.yield_stress, law.plastic_viscosity, law.exponent)
+    rms = float(np.sqrt(np.mean((reg - ideal) ** 2)) / U)
+    width = plug_half_width(y, reg, h)
+    print(f"\nPapanastasiou m = {law.exponent:g} s, y0/h = {ratio}: RMS {rms:.2e} of U, yield surface "
+          f"{(width - y0) / spacing:+.2e} l0")
+    assert rms < 0.01 and abs(width - y0) < 0.01 * spacing  # a fifth of the 5% bound, 1% of the spacing
+
+
+@pytest.mark.parametrize("rows_per_half", [5, 10, 20, 40])
+def test_plug_half_width_of_the_exact_profile(rows_per_half):
+    """The metric's plug half-width is y0 (to round-off) on the exact Bingham profile sampled on the
+    rows, for any y0 from 0 (Newtonian) to 0.8 h and any resolution; the former definition (rows
+    within 1% of the top speed, counted) was up to 1.3 l0 off at 10 rows per half-gap, 4.1 l0 at 40."""
+    from mpsph_plugins.metric_velocity_profile import plug_half_width, rigid_half_width
+
+    h = 0.01
+    l0 = h / rows_per_half
+    y = np.arange(1, 2 * rows_per_half) * l0
+    for ratio in np.linspace(0.0, 0.8, 41):
+        y0 = ratio * h
+        sheared = np.minimum(np.minimum(y, 2 * h - y), h - y0)
+        u = (h * sheared - sheared**2 / 2) - y0 * sheared  # G = mu_B = 1
+        if (h - y0) / l0 < 3:  # fewer than two midpoints of the sheared zone above 25% of the top rate
+            continue
+        assert abs(plug_half_width(y, u, h) - y0) < 1e-9 * l0
+        rigid = rigid_half_width(y, u, h, 0.05)
+        # |du/dy| < 5% of its maximum reaches 0.05 (h - y0) beyond y0, give or take the midpoint
+        # that straddles the yield surface (a diagnostic: measured -0.56 l0 at worst here)
+        assert -l0 <= rigid - y0 <= 0.05 * (h - y0) + 0.5 * l0
