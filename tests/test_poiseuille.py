@@ -168,3 +168,21 @@ def test_plug_half_width_of_the_exact_profile(rows_per_half):
         # |du/dy| < 5% of its maximum reaches 0.05 (h - y0) beyond y0, give or take the midpoint
         # that straddles the yield surface (a diagnostic: measured -0.56 l0 at worst here)
         assert -l0 <= rigid - y0 <= 0.05 * (h - y0) + 0.5 * l0
+
+
+@pytest.mark.slow
+def test_xiang_chen_poiseuille_needs_the_null_mode_correction(registry, tmp_path):
+    """The SPH-kernel MPS as the paper writes it leaves a row-alternating profile (measured 7.4% RMS,
+    rows alternately about 8% fast and slow): a real defect of eq. (10) + (8), so the test asserts it
+    is there (> 3%) rather than hiding it. The split form (null_mode_damping 1) meets the Newtonian
+    bound of 2% (measured 0.15%)."""
+    result = run_study(load("poiseuille_xiang_chen.yaml", registry), tmp_path, quiet=True)
+    rows = {r["method"]: r for r in result.rows}
+    for method, row in rows.items():
+        assert row["status"] == "finished", row["diagnosis"]
+        print(f"\n{method}: RMS error {row['profile_error_rms']:.4f}")
+    assert rows["xiang_chen_split"]["profile_error_rms"] < 0.02
+    literal = rows["xiang_chen"]
+    u = np.array([p["u"] / p["u_exact"] for p in literal["profile"]])
+    assert literal["profile_error_rms"] > 0.03
+    assert np.mean(np.abs(np.diff(np.sign(np.diff(u))))) > 1.5  # the slope changes sign at almost every row
