@@ -2,6 +2,16 @@
 # classic validation of MPS (Koshizuka & Oka 1996). Column width a = 2.25 in = 0.05715 m, height
 # 2a (n^2 = 2), against a left wall; front position Z = z/a against T = t sqrt(2 g/a) compared
 # with the data of their figure 3 up to T = 3.5 (t = 0.19 s). Run: mpsph run studies/martin_moyce_1952.yaml
+#
+# Two modelling choices, both measured (issue 2 notes):
+# - free-slip walls in the viscous term. Water's boundary layer on the floor, sqrt(nu t) <= 0.45 mm
+#   at t = 0.2 s, is thinner than every l0 here (2.9 to 0.95 mm): a no-slip wall then drags a whole
+#   row of particles, a drag that changes with l0. With no-slip walls the fronts at a/l0 = 40 and 60
+#   differ by up to 4.2% (3.6% at the data points); with free slip by 2.6% (2.0%); inviscid 1.8%.
+# - the front is the furthest particle with at least 2 fluid neighbours within 1.5 l0 (the metric's
+#   `attached`): droplets thrown ahead of the surge are not the front. With it the fronts at 40 and
+#   60 differ by 1.2% at the data points (2.3% at worst over all samples, at T = 0.6, where one
+#   spacing of the coarser run is 2.2% of the front).
 name: martin_moyce_1952
 description: >
   Classic MPS on the collapse of a water column of width a and height 2a, at a/l0 = 20, 40 and 60,
@@ -25,6 +35,7 @@ methods:
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}   # multiples of l0
+    wall_velocity: free_slip   # the boundary layer is thinner than l0 (see above)
 resolutions: [0.0028575, 0.00142875, 0.0009525]   # l0 in m: a/l0 = 20, 40, 60
 time:
   end: 0.2          # s (T = 3.7)
@@ -37,3 +48,4 @@ metrics:
     reference: data/martin_moyce_1952.csv
     length: column_width
     max_time: 3.5
+    attached: 2                # fluid neighbours within 1.5 l0 of the front particle
