@@ -107,6 +107,16 @@ class OperatorSet(Component, ABC):
         operator set without such a form raises NotImplementedError; it then runs explicit only."""
         raise NotImplementedError(f"operator set {self.name!r} has no implicit viscous form")
 
+    def supports_implicit(self) -> bool:
+        """Whether :meth:`viscous_coefficients` exists with the present parameters (an implicit step)."""
+        return type(self).viscous_coefficients is not OperatorSet.viscous_coefficients
+
+    def viscous_remainder(self, pairs: Pairs, u: np.ndarray, mu: np.ndarray, rho: float) -> np.ndarray | None:
+        """The part of :meth:`viscous_acceleration` (m/s^2) that :meth:`viscous_coefficients` leaves out;
+        an implicit step adds it explicitly, from u^n. None (the default) when the linear form is the
+        whole viscous term."""
+        return None
+
     def explicit_viscous_limit(self, re: float, nu_max: float) -> float:
         """Largest stable forward-Euler dt (s) of the viscous term for kinematic viscosity nu_max (m^2/s)."""
         return np.inf

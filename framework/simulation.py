@@ -135,9 +135,9 @@ class Simulation:
                              "this scene gives none: use no_slip or free_slip")
         self.stages = self._assemble()
         if method.viscous_step == "implicit":
-            if type(method.operators).viscous_coefficients is OperatorSet.viscous_coefficients:
+            if not method.operators.supports_implicit():
                 raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
-                                 "(viscous_coefficients): use viscous_step: explicit")
+                                 "(viscous_coefficients) with these parameters: use viscous_step: explicit")
             self._viscous_solvers = [SPDSolver("auto", rtol=1e-10) for _ in range(dim)]
 
     def _timed_pairs(self, x, re):
@@ -224,6 +224,9 @@ class Simulation:
         with self.timer("viscous_assembly"):
             A = pairwise_matrix(pairs.indptr, pairs.indices, k, row_of, np.zeros(st.n, dtype=bool), 1.0 / dt)
             rhs = st.u[fluid] / dt + self.scene.gravity
+            rest = self.method.operators.viscous_remainder(pairs, u_seen, st.mu, self.rho)
+            if rest is not None:  # the explicit part of a split viscous term, from u^n
+                rhs += rest[fluid]
             if self.moving_walls or self.method.wall_velocity == "mirror":  # walls enter with a known velocity
                 rows = pairs.rows()
                 known = fluid[rows] & ~fluid[pairs.indices] & (k != 0)

@@ -218,9 +218,9 @@ def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
 
 
 @nb.njit(cache=True, parallel=True)
-def _viscous_laplacian(indptr, indices, w, kind, u, mu, coef):
-    """coef sum_j (mu_i + mu_j)/2 w_ij (u_j - u_i) on FLUID rows, dummies skipped: the MPS Laplacian of
-    u with the arithmetic pairwise viscosity."""
+def _viscous_laplacian(indptr, indices, w, kind, u, mu, coef, harmonic):
+    """coef sum_j mu_ij w_ij (u_j - u_i) on FLUID rows, dummies skipped: the MPS Laplacian of u with the
+    pairwise viscosity mu_ij, the arithmetic or (``harmonic``) the harmonic mean of mu_i and mu_j."""
     n, d = indptr.shape[0] - 1, u.shape[1]
     out = np.zeros((n, d))
     for i in nb.prange(n):
@@ -230,7 +230,12 @@ def _viscous_laplacian(indptr, indices, w, kind, u, mu, coef):
             j = indices[k]
             if kind[j] == 2:
                 continue
-            f = coef * 0.5 * (mu[i] + mu[j]) * w[k]
+            if harmonic:
+                total = mu[i] + mu[j]
+                mij = 2.0 * mu[i] * mu[j] / total if total > 0.0 else 0.0
+            else:
+                mij = 0.5 * (mu[i] + mu[j])
+            f = coef * mij * w[k]
             for b in range(d):
                 out[i, b] += f * (u[j, b] - u[i, b])
     return out
@@ -257,6 +262,9 @@ class XiangChenOperators(mpsph.OperatorSet):
         null_mode_damping: float = mpsph.param(
             0.0, unit="1", ge=0.0, le=1.0, description="c of the compact correction c (L_mu u - D_mu u)/rho that "
             "damps the row-alternating mode eq. (8) cannot see (0: the paper's method)")
+        viscosity_mean: Literal["arithmetic", "harmonic"] = mpsph.param(
+            "arithmetic", unit="1", description="pairwise mean mu_ij in L_mu of null_mode_damping (the harmonic "
+            "mean conducts like rows in series: better across a yield surface)")
 
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
@@ -371,8 +379,41 @@ class XiangChenOperators(mpsph.OperatorSet):
             mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
             acc -= c * self._divergence_of(pairs, self.stress(pairs, u, mu_all, transpose=False), rho)
             acc += (c / rho) * _viscous_laplacian(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind,
-                                                  u, mu_all, self._laplacian_coef(pairs.re))
+                                                  u, mu_all, self._laplacian_coef(pairs.re),
+                                                  self.params.viscosity_mean == "harmonic")
         return acc
+
+    def _split(self) -> None:
+        if self.params.null_mode_damping != 1.0:
+            raise NotImplementedError(
+                "operators 'xiang_chen': an implicit viscous step needs the split form (null_mode_damping: 1, "
+                "the MPS Laplacian implicit and eq. (8) of mu grad u^T explicit); eq. (8) itself has no "
+                "symmetric linear form: use viscous_step: explicit")
+
+    def supports_implicit(self):
+        return self.params.null_mode_damping == 1.0
+
+    def viscous_coefficients(self, pairs, mu, rho):
+        """Split form only (``null_mode_damping`` = 1): k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s),
+        the compact MPS Laplacian of div(mu grad u); dummy pairs 0."""
+        self._split()
+        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (pairs.n_particles,)))
+        mi, mj = mu[pairs.rows()], mu[pairs.indices]
+        if self.params.viscosity_mean == "harmonic":
+            total = mi + mj
+            mij = np.divide(2.0 * mi * mj, total, out=np.zeros_like(total), where=total > 0.0)
+        else:
+            mij = 0.5 * (mi + mj)
+        k = self._laplacian_coef(pairs.re) / rho * self._pair_weight(pairs) * mij
+        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind, k)
+
+    def viscous_remainder(self, pairs, u, mu, rho):
+        """Split form: <div(mu G^T)>_i / rho by eq. (8), the part outside :meth:`viscous_coefficients`."""
+        self._split()
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
+        full = self.stress(pairs, u, mu)
+        return self._divergence_of(pairs, np.ascontiguousarray(full - self.stress(pairs, u, mu, transpose=False)), rho)
 
     # ------------------------------------------------------------------ time step
     def viscous_spectrum(self, re: float) -> tuple[float, float]:

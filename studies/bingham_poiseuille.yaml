@@ -15,23 +15,24 @@
 # G s/(tau_B m); m = 10 s would give 2.8%), with the yield surface at y0: far inside the bounds (5%
 # RMS, one spacing); tests/test_poiseuille.py computes it.
 #
-# Method: classic MPS, implicit viscous step (1001 Pa s in the plug), harmonic pairwise viscosity
+# Methods: classic MPS, implicit viscous step (1001 Pa s in the plug), harmonic pairwise viscosity
 # (two rows of very different viscosity in series: the harmonic mean is the conductance of the gap
 # between them; with the arithmetic mean the plug's viscosity stiffens the rows next to it: at
 # y0/h = 0.6, 40 across, plug speed 0.86 U, RMS 12.7%), the fluid particle's viscosity on fluid-wall
 # pairs (with "mean" the walls' mu(0) = 1001 Pa s holds the flow back: 0.74 U, RMS 27%; with both
 # defaults y0/h = 0.3 at 20 across gives 0.40 U), and the default pressure equation.
 #
-# Time step. The core adds the body force after the implicit viscous solve, so the steady state it
-# reaches is u_exact + dt f (uniform): dt f / U = 2 dt/T with T = (h - y0)^2/nu_B the viscous time
-# of the sheared zone. dt = T/200 keeps that to 1% of U; the plug is within 1% of its final speed
-# after about 5 T (y0/h = 0.3; 7 T at 0.6: the plug's mass is accelerated through the sheared zone),
-# and the profile is averaged over the last T of 8 T. A large dt is what the implicit step would
-# allow, but not for accuracy until the body force enters the implicit solve: dt = T/20 gives a plug
-# 13% too fast (RMS 12.6%, measured).
+# The SPH-kernel MPS of Xiang & Chen 2012 runs in its split form (null_mode_damping 1: the implicit
+# MPS Laplacian with the harmonic mean for div(mu grad u), eq. 8 for div(mu grad u^T) from u^n; the
+# paper's form has no linear implicit form, and explicit steps would need dt < 1.5e-6 s here), at
+# the paper's radii with mirrored wall velocities.
+#
+# Time step: dt = T/20, T = (h - y0)^2/nu_B the viscous time of the sheared zone (the implicit step
+# has the body force in its right-hand side, so the steady state does not depend on dt); the
+# profile is averaged over the last T of 8 T (the plug is within 1% of its final speed after 5 T).
 # Run: mpsph run studies/bingham_poiseuille.yaml
 name: bingham_poiseuille
-description: Plane Poiseuille flow of a Bingham fluid (Papanastasiou, m = 100 s), y0/h = 0.3, classic MPS, implicit viscosity.
+description: Plane Poiseuille flow of a Bingham fluid (Papanastasiou, m = 100 s), y0/h = 0.3, classic MPS and the split SPH-kernel MPS, implicit viscosity.
 scene:
   name: channel
   half_gap: 0.01          # m
@@ -48,10 +49,17 @@ methods:
     pressure: {name: mps_ppe}
     radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}
     viscous_step: implicit
+  xiang_chen_split:            # the SPH-kernel MPS in its split form (implicit MPS Laplacian + eq. 8 of mu grad u^T)
+    kernel: cubic_spline
+    operators: {name: xiang_chen, null_mode_damping: 1.0, viscosity_mean: harmonic}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    viscous_step: implicit
+    wall_velocity: mirror
 resolutions: [0.001]      # m: 20 particles across the gap, y0 = 3 l0
 time:
   end: 0.392              # s: 8 T, T = (h - y0)^2 rho/mu_B = 0.049 s
-  dt: 2.45e-4             # s: T/200 (dt f = 1% of U)
+  dt: 2.45e-3             # s: T/20
   samples: 0.0049         # s: T/10
   snapshots: [0.0, 0.392]
 metrics:

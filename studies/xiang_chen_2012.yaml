@@ -67,5 +67,5 @@ time:
   snapshots: [0.0, 0.1, 0.3, 0.37, 0.6]   # s: the paper's figures 3 (0.1, 0.3, 0.6) and 4 (0.37, 0.6)
 figures: {fields: [mu, p]}   # particles coloured by viscosity and by pressure at every snapshot
 metrics:
-  - {name: front_position, length: column_width, report_times: [0.1, 0.3, 0.37, 0.6]}
+  - {name: front_position, length: column_width, attached: 2, report_times: [0.1, 0.3, 0.37, 0.6]}
   - {name: surface_profile, times: [0.37, 0.6]}

@@ -1,4 +1,4 @@
-"""Plane Poiseuille flow (REFERENCE.md section 6): a Newtonian fluid, and a Bingham fluid (issue 4).
+"""Plane Poiseuille flow (REFERENCE.md section 6): a Newtonian fluid, and a Bingham fluid (issue 3).
 
 Newtonian (studies/poiseuille.yaml): the steady velocity profile within 2% of
 u = G (h y - y^2/2)/mu (RMS over the channel, relative to the centreline speed), with 20 particles
@@ -12,20 +12,23 @@ the line fitted to the sheared zone's shear rate meets zero (plugins/metric_velo
 why, and why the former "rows within 1% of the top speed" was biased: 3.5 l0 for the exact profile
 with y0 = 3 l0). Resolutions: y0/h = 0.3 at 20 particles across (7 sheared rows); y0/h = 0.6 needs
 40 across (8 sheared rows; at 20 across, 4 sheared rows, the profile is 9.4% off and the yield
-surface 0.57 l0 inside, measured), so it is a slow test. Time step T/200 (T = (h - y0)^2/nu_B): the
-core adds the body force after the implicit viscous solve, so the steady state is
-u_exact + dt f = u_exact + (2 dt/T) U, 1% here; :func:`test_bingham_poiseuille_large_dt` shows it.
-
-Measured (classic MPS, re = 2.1 l0, harmonic mean, wall_viscosity fluid, m = 100 s):
-    y0/h = 0.3, 20 across: RMS 0.88%, plug speed 1.013 U, plug half-width 3.16 l0 (exact 3), 1600 steps
-    y0/h = 0.3, 40 across: RMS 1.44%, 1.017 U, 6.22 l0 (exact 6), 1600 steps (slow)
-    y0/h = 0.6, 40 across: RMS 1.71%, 1.003 U, 12.45 l0 (exact 12), 2400 steps (slow)
-    y0/h = 0.3, 20 across, dt = T/20: RMS 12.6%, 1.133 U, 3.42 l0 (xfail: the core's splitting)
-The flat ("rigid") part of the simulated profile, |du/dy| < 5% of its maximum, is narrower:
-2.66, 6.17 and 10.85 l0 (the corner of the profile is rounded over about one row). With the
-operator set's defaults (arithmetic mean, wall_viscosity mean) y0/h = 0.3 at 20 across is 53% off
-(plug speed 0.40 U); y0/h = 0.6 at 40 across with the arithmetic mean 12.7% (0.86 U, half-width
-13.5 l0), with wall_viscosity mean 27% (0.74 U, 10.6 l0).
+surface 0.57 l0 inside, measured), so it is a slow test. Time step T/20 (T = (h - y0)^2/nu_B, the
+viscous time of the sheared zone; the body force is inside the implicit solve, so the steady state
+does not depend on dt); y0/h = 0.6 at 40 across takes T/100 and 12 T (its heavier plug settles
+slower). Two methods: classic MPS (re = 2.1 l0, harmonic mean,
+wall_viscosity fluid) and the SPH-kernel MPS in its split form (re = 3.1 l0, harmonic mean, mirror
+walls), both with m = 100 s. Measured:
+    y0/h = 0.3, 20 across, T/20:   MPS RMS 0.62%, plug 1.003 U, half-width 3.14 l0 (exact 3);
+                                   split 2.0%, 1.040 U, 2.94 l0
+    y0/h = 0.3, 20 across, T/200:  MPS 0.85%, 1.000 U, 3.13 l0; split 3.1%, 1.065 U, 2.87 l0
+    y0/h = 0.3, 40 across, T/20:   MPS 0.26%, 1.004 U, 6.14 l0 (exact 6); split 0.87%, 0.995 U, 6.15 l0
+    y0/h = 0.6, 40 across, T/100:  MPS 3.8%, 0.974 U, 12.44 l0 (exact 12); split 2.9%, 0.996 U, 11.83 l0
+                                   (MPS at T/200: 1.7%; at T/20: 4.7%, the viscosity lagged a step)
+The flat ("rigid") part of the simulated profile, |du/dy| < 5% of its maximum, is narrower (the
+corner of the profile is rounded over about one row). With the operator set's defaults of the time
+(arithmetic mean, wall_viscosity mean) y0/h = 0.3 at 20 across was 53% off (plug speed 0.40 U);
+y0/h = 0.6 at 40 across with the arithmetic mean 12.7% (0.86 U, half-width 13.5 l0), with
+wall_viscosity mean 27% (0.74 U, 10.6 l0).
 """
 from __future__ import annotations
 
@@ -57,7 +60,7 @@ def test_newtonian_poiseuille_profile(registry, tmp_path):
 
 # ----------------------------------------------------------------------------- Bingham fluid
 
-def bingham_study(registry, ratio: float, spacing: float, dt_over_T: float = 1 / 200, periods: float = 8.0):
+def bingham_study(registry, ratio: float, spacing: float, dt_over_T: float = 1 / 20, periods: float = 8.0):
     """studies/bingham_poiseuille.yaml at y0/h = ratio, spacing l0 (m), dt = dt_over_T T, end = periods T."""
     raw = copy.deepcopy(load("bingham_poiseuille.yaml", registry).raw)
     law = raw["fluid"]["rheology"]
@@ -73,40 +76,42 @@ def bingham_study(registry, ratio: float, spacing: float, dt_over_T: float = 1 /
     return parse_study(raw, file="bingham_poiseuille.yaml", base_dir=STUDIES, registry=registry)
 
 
-def _bingham_row(registry, tmp_path, ratio, spacing, **time):
+def _bingham_rows(registry, tmp_path, ratio, spacing, **time):
     result = run_study(bingham_study(registry, ratio, spacing, **time), tmp_path, quiet=True)
-    row = result.rows[0]
-    assert row["status"] == "finished", row["diagnosis"]
-    l0 = row["spacing"]
-    print(f"\nBingham y0/h = {ratio}, l0 = {l0:g} m: RMS error {row['profile_error_rms']:.4f}, plug speed "
-          f"{row['profile_speed_max'] / row['profile_speed_exact']:.4f} U; plug half-width "
-          f"{row['plug_half_width'] / l0:.2f} l0 (exact {row['plug_half_width_exact'] / l0:.2f}, rigid part "
-          f"{row['plug_rigid_half_width'] / l0:.2f}); {row['steps']} steps, {row['wall_seconds']:.1f} s")
-    return row
+    assert {row["method"] for row in result.rows} == {"mps_implicit", "xiang_chen_split"}
+    for row in result.rows:
+        assert row["status"] == "finished", row["diagnosis"]
+        l0 = row["spacing"]
+        print(f"\n{row['method']}, Bingham y0/h = {ratio}, l0 = {l0:g} m: RMS error {row['profile_error_rms']:.4f}, "
+              f"plug speed {row['profile_speed_max'] / row['profile_speed_exact']:.4f} U; plug half-width "
+              f"{row['plug_half_width'] / l0:.2f} l0 (exact {row['plug_half_width_exact'] / l0:.2f}, rigid part "
+              f"{row['plug_rigid_half_width'] / l0:.2f}); {row['steps']} steps, {row['wall_seconds']:.1f} s")
+    return result.rows
 
 
-def _check_bingham(row):
-    assert abs(row["plug_half_width"] - row["plug_half_width_exact"]) < row["spacing"]
-    assert row["profile_error_rms"] < 0.05
+def _check_bingham(rows):
+    for row in rows:
+        assert abs(row["plug_half_width"] - row["plug_half_width_exact"]) < row["spacing"], row["method"]
+        assert row["profile_error_rms"] < 0.05, row["method"]
 
 
 def test_bingham_poiseuille_y0_03(registry, tmp_path):
     """y0/h = 0.3, 20 particles across (the study file as it is)."""
-    _check_bingham(_bingham_row(registry, tmp_path, 0.3, 0.001))
+    _check_bingham(_bingham_rows(registry, tmp_path, 0.3, 0.001))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("ratio, periods", [(0.3, 8.0), (0.6, 12.0)])
-def test_bingham_poiseuille_40_across(registry, tmp_path, ratio, periods):
+@pytest.mark.parametrize("ratio, periods, dt_over_T", [(0.3, 8.0, 1 / 20), (0.6, 12.0, 1 / 100)])
+def test_bingham_poiseuille_40_across(registry, tmp_path, ratio, periods, dt_over_T):
     """Both parameter sets at 40 particles across (the heavier plug of y0/h = 0.6 takes 12 T to settle)."""
-    _check_bingham(_bingham_row(registry, tmp_path, ratio, 0.0005, periods=periods))
+    _check_bingham(_bingham_rows(registry, tmp_path, ratio, 0.0005, periods=periods, dt_over_T=dt_over_T))
 
 
-def test_bingham_poiseuille_large_dt(registry, tmp_path):
-    """The implicit step allows dt = T/20 (steady after the same 8 T in 160 steps): the body force is in
-    its right-hand side, so the steady state does not depend on dt (it was u_exact + dt f, 12.6% RMS,
-    while the core added the force after the solve)."""
-    _check_bingham(_bingham_row(registry, tmp_path, 0.3, 0.001, dt_over_T=1 / 20))
+def test_bingham_poiseuille_small_dt_gives_the_same_steady_state(registry, tmp_path):
+    """dt = T/200 instead of T/20: the body force is inside the implicit solve, so the steady state does
+    not depend on dt (it was u_exact + dt f, 12.6% RMS at T/20, while the core added it after the solve)."""
+    rows = _bingham_rows(registry, tmp_path, 0.3, 0.001, dt_over_T=1 / 200)
+    _check_bingham(rows)
 
 
 def regularised_profile(y, h, G, tau, mu, m, points=20_001):
