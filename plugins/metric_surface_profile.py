@@ -1,7 +1,8 @@
 """Free-surface height profile h(x) of a spreading flow at given times (as compared in Xiang & Chen 2012).
 
 At each of ``times`` (s; the time loop steps to them exactly) the fluid is cut into bins of width
-l0 along x, from the left edge of the initial fluid (x = 0 for ``dam_break``, its left wall) to
+b = ``bin_width`` l0 along x (2 by default: in a disordered layer a bin of one spacing often holds
+no particle of the top row, and the profile shows notches one particle deep), from the left edge of the initial fluid (x = 0 for ``dam_break``, its left wall) to
 the front x_f = max x + l0/2 (as :mod:`front_position`). In each bin
 
     h = max(y of the fluid particles in the bin) + l0/2      (m, floor at y = 0; 0 in an empty bin),
@@ -35,17 +36,20 @@ from mpsph.data import read_table
 TIME_TOLERANCE = 1e-6
 
 
-def height_profile(x: np.ndarray, y: np.ndarray, x_left: float, l0: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Bin centres (m), heights h (m) and front x_f (m) of fluid particles at (x, y), bins of width l0 from x_left."""
+def height_profile(x: np.ndarray, y: np.ndarray, x_left: float, l0: float,
+                   width: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Bin centres (m), heights h (m) and front x_f (m) of fluid particles at (x, y), bins of ``width``
+    (m, default l0) from x_left."""
+    width = l0 if width is None else width
     x_max = float(np.max(x))
     front = x_max + 0.5 * l0
-    bins = max(int(np.floor((x_max - x_left) / l0)) + 1, 1)  # the last bin holds the frontmost particle
-    index = np.clip(np.floor((x - x_left) / l0).astype(np.int64), 0, bins - 1)
+    bins = max(int(np.floor((x_max - x_left) / width)) + 1, 1)  # the last bin holds the frontmost particle
+    index = np.clip(np.floor((x - x_left) / width).astype(np.int64), 0, bins - 1)
     inside = x >= x_left
     top = np.full(bins, -np.inf)
     np.maximum.at(top, index[inside], y[inside])
     h = np.maximum(top + 0.5 * l0, 0.0)
-    return x_left + (np.arange(bins) + 0.5) * l0, h, front
+    return x_left + (np.arange(bins) + 0.5) * width, h, front
 
 
 def interpolate(centres: np.ndarray, h: np.ndarray, front: float, x: np.ndarray) -> np.ndarray:
@@ -61,6 +65,8 @@ class SurfaceProfile(mpsph.Metric):
     class Params(mpsph.Params):
         times: tuple[Annotated[float, Field(ge=0)], ...] = mpsph.param(
             (), unit="s", description="times of the profiles")
+        bin_width: float = mpsph.param(2.0, unit="l0", gt=0, description="width of the bins along x, in "
+                                       "initial spacings")
         reference: str | None = mpsph.param(
             None, unit="1", description="CSV of measured profiles, columns 't [s]', 'x [m]', 'h [m]', "
             "relative to the study file")
@@ -74,7 +80,8 @@ class SurfaceProfile(mpsph.Metric):
     def sample_arrays(self, state, scene):
         fluid = state.kind == mpsph.FLUID
         x_left = float(np.min(scene.x[scene.kind == mpsph.FLUID, 0])) - 0.5 * scene.l0
-        centres, h, front = height_profile(state.x[fluid, 0], state.x[fluid, -1], x_left, scene.l0)
+        centres, h, front = height_profile(state.x[fluid, 0], state.x[fluid, -1], x_left, scene.l0,
+                                           self.params.bin_width * scene.l0)
         return {"x": centres, "h": h, "front": np.array(front)}
 
     def reference(self, base_dir) -> dict[float, tuple[np.ndarray, np.ndarray]]:

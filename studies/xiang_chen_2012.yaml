@@ -69,3 +69,4 @@ figures: {fields: [mu, p]}   # particles coloured by viscosity and by pressure a
 metrics:
   - {name: front_position, length: column_width, attached: 2, report_times: [0.1, 0.3, 0.37, 0.6]}
   - {name: surface_profile, times: [0.37, 0.6]}
+  - {name: clustering, threshold: 0.6}   # particles closer than 0.6 l0 to another, and the surface count

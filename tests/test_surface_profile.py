@@ -42,7 +42,7 @@ def test_staircase_profile_with_an_empty_bin(scene):
     state, h = staircase(scene)
     gap = (state.kind == mpsph.FLUID) & (np.abs(state.x[:, 0] - 0.065) < 1e-9)
     state = State(state.x[~gap], state.u[~gap], state.kind[~gap])
-    rec = SurfaceProfile(times=(0.1,)).sample_arrays(state, scene)
+    rec = SurfaceProfile(times=(0.1,), bin_width=1.0).sample_arrays(state, scene)
     expected = h.copy()
     expected[6] = 0.0
     np.testing.assert_allclose(rec["x"], (np.arange(10) + 0.5) * L0)
@@ -66,7 +66,7 @@ def test_sample_times_are_the_requested_times():
 def test_evaluate_writes_profile_front_height_and_rms_against_a_csv(scene, tmp_path):
     """Reference h(x) in other units at t = 0.1 s; t = 0.3 s has no data; 0.6 s was not reached."""
     state, h = staircase(scene)
-    metric = SurfaceProfile(times=(0.1, 0.3, 0.6), reference="profile.csv")
+    metric = SurfaceProfile(times=(0.1, 0.3, 0.6), reference="profile.csv", bin_width=1.0)
     rec = metric.sample_arrays(state, scene)
     # data at bin centres 2 and 7 (exact h + 1 mm, h - 3 mm) and beyond the front (0 in the run)
     (tmp_path / "profile.csv").write_text("# synthetic\nt [ms],x [cm],h [mm]\n"
@@ -86,7 +86,7 @@ def test_evaluate_writes_profile_front_height_and_rms_against_a_csv(scene, tmp_p
 
 def test_plot_overlays_every_method_one_panel_per_time(scene, tmp_path):
     state, _ = staircase(scene)
-    metric = SurfaceProfile(times=(0.1, 0.3))
+    metric = SurfaceProfile(times=(0.1, 0.3), bin_width=1.0)
     rec = metric.sample_arrays(state, scene)
     cases = [{"method": m, "spacing": L0, "series": {}, "info": CaseInfo(m, L0, scene, 1000.0, 0.5, tmp_path,
                                                                            records={0.1: rec, 0.3: rec})}
