@@ -49,7 +49,7 @@ def test_a_study_run_writes_snapshot_pictures_and_samples_at_the_metric_times(re
         assert row["front_at_0.0037s"] == pytest.approx(row["surface_front_at_0.0037s"], rel=1e-12)
         assert 0.057 <= row["front_at_0.0037s"] <= row["surface_front_at_0.01s"] < 0.06
         assert 0.10 < row["surface_height_max_at_0.01s"] <= 0.114 + 1e-9
-        assert len(row["surface_profile_at_0.01s"]) >= 10  # a/l0 = 10 columns, maybe one more
+        assert len(row["surface_profile_at_0.01s"]) >= 5  # a/l0 = 10 columns in bins of 2 l0, maybe one more
     from mpsph.figures import snapshot_figure  # the pressure picture of the same snapshot, at a low resolution
 
     png = snapshot_figure(folder / "particles_00000.vtu", "p", tmp_path / "p.png", time=0.01, method="copy", dpi=40)

@@ -1,0 +1,43 @@
+# The Bingham long run of the flagship scene: the reservoir of Xiang & Chen 2012 (2.0 m x 0.1 m,
+# rho = 1200 kg/m^3) as a Bingham fluid, tau_B = 25 Pa, mu_B = 0.07 Pa s (Papanastasiou, m = 100 s:
+# 2500 Pa s at rest, so an implicit viscous step), released at t = 0 and run until the front stops.
+# Compared with the static deposit of Coussot, Proust & Ancey 1996 (J. Non-Newtonian Fluid Mech.
+# 66, 55-70; ../shared/REFERENCE.md section 6): h(d) = sqrt(2 tau_B d/(rho g)) behind the front, a
+# 0.1 m plateau up to x = 0.431 m, final runout 2.785 m. The floor is 3.5 m long so that the front
+# stays on it. Measured (classic MPS, mirrored wall velocities): the front at 4 s is 2.49 m at
+# l0 = 0.01 m and 2.56 m at 0.005 m (-10.7% and -8.2%), still creeping at about 1 cm/s (a
+# regularised law has no true plug). Run: mpsph run studies/bingham_deposit.yaml
+name: bingham_deposit
+description: Bingham collapse of the flagship reservoir to rest, against the deposit of Coussot, Proust & Ancey 1996.
+scene:
+  name: dam_break
+  column_width: 2.0          # m
+  column_height: 0.1         # m
+  tank_length: 3.5           # m
+  wall_height: 0.14          # m
+  wall_layers: 4
+  pressure_wall_layers: 2
+  gravity: 9.81              # m/s^2
+fluid:
+  density: 1200.0            # kg/m^3
+  rheology: {name: bingham, yield_stress: 25.0, plastic_viscosity: 0.07, regularisation: papanastasiou, exponent: 100.0}
+methods:
+  mps_implicit:
+    kernel: mps
+    operators: {name: mps, viscosity_mean: harmonic}
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    viscous_step: implicit
+    wall_velocity: mirror
+resolutions: [0.01, 0.005]   # m
+time:
+  end: 4.0                   # s
+  dt: 2.0e-3                 # s, capped by the CFL condition while the surge is fast
+  cfl: 0.2
+  samples: 0.05              # s
+  snapshots: [0.0, 1.0, 2.0, 4.0]
+figures: {fields: [mu]}
+metrics:
+  - {name: runout, stop_speed: 0.01, window: 0.5}       # m/s, s
+  - {name: surface_profile, times: [4.0]}
