@@ -24,7 +24,7 @@ fluid:
 methods:
   mps_implicit:
     kernel: mps
-    operators: {name: mps, viscosity_mean: harmonic}
+    operators: mps
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}

@@ -1,7 +1,7 @@
 """The Bingham long run (studies/bingham_deposit.yaml) against the deposit of Coussot et al. 1996.
 
 Issue 3 asks for the final runout within 5% of the analytical 2.785 m. Measured with classic MPS
-(implicit step, harmonic mean, mirrored walls): 2.49 m at l0 = 0.01 m and 2.56 m at 0.005 m at
+(implicit step, arithmetic mean, mirrored walls): 2.49 m at l0 = 0.01 m and 2.56 m at 0.005 m at
 t = 4 s (-10.7%, -8.2%), the front still creeping at about 1 cm/s; converging from below, slowly.
 The bound is not met: the test states it and is expected to fail until it is.
 """
