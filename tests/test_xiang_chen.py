@@ -610,6 +610,7 @@ def test_the_plugins_are_registered_through_entry_points(registry):
     assert registry.get("kernel", "cubic_spline") is CubicSpline
     assert registry.get("operators", "xiang_chen") is XiangChenOperators
     names = [p.name for p in registry.parameters("operators", "xiang_chen")]
-    assert names == ["self_term", "gradient_weight", "gradient_correction", "wall_stress", "null_mode_damping"]
+    assert names == ["self_term", "gradient_weight", "gradient_correction", "wall_stress", "null_mode_damping",
+                     "viscosity_mean"]
     with pytest.raises(Exception):
         XiangChenOperators(gradient_weight="spline")  # unknown choices are errors
