@@ -4,9 +4,10 @@
 # Compared with the static deposit of Coussot, Proust & Ancey 1996 (J. Non-Newtonian Fluid Mech.
 # 66, 55-70; ../shared/REFERENCE.md section 6): h(d) = sqrt(2 tau_B d/(rho g)) behind the front, a
 # 0.1 m plateau up to x = 0.431 m, final runout 2.785 m. The floor is 3.5 m long so that the front
-# stays on it. Measured (classic MPS, mirrored wall velocities): the front at 4 s is 2.49 m at
-# l0 = 0.01 m and 2.56 m at 0.005 m (-10.7% and -8.2%), still creeping at about 1 cm/s (a
-# regularised law has no true plug). Run: mpsph run studies/bingham_deposit.yaml
+# stays on it. Measured (classic MPS, mirrored wall velocities, harmonic mean viscosity): the front
+# at 4 s is 2.536 m at l0 = 0.01 m (-8.9%), still creeping at about 1 cm/s (a regularised law has
+# no true plug); with the arithmetic mean 2.48 m (0.01 m) and 2.56 m (0.005 m), -10.9% and -8.2%.
+# Run: mpsph run studies/bingham_deposit.yaml
 name: bingham_deposit
 description: Bingham collapse of the flagship reservoir to rest, against the deposit of Coussot, Proust & Ancey 1996.
 scene:
@@ -24,7 +25,7 @@ fluid:
 methods:
   mps_implicit:
     kernel: mps
-    operators: mps
+    operators: {name: mps, viscosity_mean: harmonic}   # rows in series across the yield surface
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
