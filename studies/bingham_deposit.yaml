@@ -4,9 +4,10 @@
 # Compared with the static deposit of Coussot, Proust & Ancey 1996 (J. Non-Newtonian Fluid Mech.
 # 66, 55-70; ../shared/REFERENCE.md section 6): h(d) = sqrt(2 tau_B d/(rho g)) behind the front, a
 # 0.1 m plateau up to x = 0.431 m, final runout 2.785 m. The floor is 3.5 m long so that the front
-# stays on it. Measured (classic MPS, mirrored wall velocities, harmonic mean viscosity): the front
-# at 4 s is 2.536 m at l0 = 0.01 m (-8.9%), still creeping at about 1 cm/s (a regularised law has
-# no true plug); with the arithmetic mean 2.48 m (0.01 m) and 2.56 m (0.005 m), -10.9% and -8.2%.
+# stays on it. Measured (classic MPS, mirrored wall velocities, harmonic mean viscosity), the front
+# at 4 s: 2.536 m at l0 = 0.01 m (-8.9%) and 2.650 m at 0.005 m (-4.8%, slower than 1 cm/s from
+# 2.55 s on: a regularised law has no true plug and creeps on at a few mm/s); with the arithmetic
+# mean 2.48 m (0.01 m) and 2.56 m (0.005 m), -10.9% and -8.2%.
 # Run: mpsph run studies/bingham_deposit.yaml
 name: bingham_deposit
 description: Bingham collapse of the flagship reservoir to rest, against the deposit of Coussot, Proust & Ancey 1996.
