@@ -24,7 +24,8 @@
 name: xiang_chen_2012
 description: >
   Cross-fluid dam break of Xiang & Chen 2012 (reservoir 2.0 m x 0.1 m, l0 = 0.01 m, to t = 0.6 s):
-  traditional MPS against the SPH-kernel MPS, with free-surface detection at 2.1 l0 and at 3.1 l0.
+  traditional MPS against the SPH-kernel MPS, with free-surface detection at 2.1 l0 and at 3.1 l0,
+  and the SPH-kernel MPS in its split form.
 scene:
   name: dam_break
   column_width: 2.0          # m, reservoir length
@@ -58,6 +59,13 @@ methods:
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 3.1, free_surface: 3.1, pressure: 4.1}
+    wall_velocity: mirror
+  xiang_chen_split:            # eq. (8) only for div(mu grad u^T), the MPS Laplacian for div(mu grad u):
+    kernel: cubic_spline       # the paper's form leaves a row-alternating mode (tests/test_poiseuille.py)
+    operators: {name: xiang_chen, null_mode_damping: 1.0}
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
     wall_velocity: mirror
 resolutions: [0.01]          # m, the paper's l0
 time:

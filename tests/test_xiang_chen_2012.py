@@ -40,7 +40,7 @@ def test_every_method_starts_and_reports(registry, tmp_path):
     needs it) and its summary names the front at the report times it reached."""
     study = load(STUDY, registry, end=0.003, samples=0.001, snapshots=(0.003,))
     result = run_study(study, tmp_path, quiet=True)
-    assert len(result.rows) == 3
+    assert len(result.rows) == 4
     for row in result.rows:
         assert row["status"] == "finished", row["diagnosis"]
         assert row["front_at_0.37s"] is None  # not reached in a smoke run
