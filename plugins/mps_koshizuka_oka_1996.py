@@ -50,6 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import mpsph
+from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver, pairwise_matrix
 
@@ -220,55 +221,6 @@ def _laplacian(indptr, indices, w, kind, phi, coef):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _apply_pairwise(indptr, indices, kind, k, u):
-    """sum_j k_ij (u_j - u_i) on the fluid rows (zero elsewhere)."""
-    n, d = u.shape
-    out = np.zeros((n, d))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            for a in range(d):
-                out[i, a] += k[p] * (u[j, a] - u[i, a])
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _viscous_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid):
-    out = np.zeros(indices.shape[0])
-    for i in nb.prange(indptr.shape[0] - 1):
-        if kind[i] == 2:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            if wall_fluid and kind[i] == 0 and kind[j] == 1:
-                mij = mu[i]
-            elif wall_fluid and kind[i] == 1 and kind[j] == 0:
-                mij = mu[j]
-            elif harmonic:
-                s = mu[i] + mu[j]
-                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
-            else:
-                mij = 0.5 * (mu[i] + mu[j])
-            out[k] = coef * mij * w[k]
-    return out
-
-
-@nb.njit(cache=True)
-def _skip_dummy(indptr, indices, kind, c):
-    """The coefficients with every pair that has a dummy end (i or j) set to 0."""
-    out = c.copy()
-    for i in range(indptr.shape[0] - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            if kind[i] == 2 or kind[indices[k]] == 2:
-                out[k] = 0.0
-    return out
-
-
 class MPSOperators(mpsph.OperatorSet):
     """The operator set of classic MPS (Koshizuka & Oka 1996; Koshizuka, Nobe & Oka 1998)."""
 
@@ -327,7 +279,7 @@ class MPSOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
 
     def pressure_gradient(self, pairs, p, rho):
         n0 = self.constants(pairs.re)[0]
@@ -339,12 +291,12 @@ class MPSOperators(mpsph.OperatorSet):
                                 np.asarray(p, dtype=np.float64), self.dim / (n0 * rho), use_min)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
-        return _apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
+        return apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
 
     def viscous_coefficients(self, pairs, mu, rho):
         """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u
         (mu_ij of a fluid-wall pair as ``wall_viscosity`` says)."""
-        return _viscous_coefficients(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu,
+        return viscosity_coefficients(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu,
                                      self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
                                      self.params.wall_viscosity == "fluid")
 

@@ -89,6 +89,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
+from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 
 FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
@@ -180,17 +181,6 @@ def _laplacian(indptr, indices, w, kind, phi, coef):
     return out
 
 
-@nb.njit(cache=True)
-def _skip_dummy(indptr, indices, kind, c):
-    """The coefficients with every pair that has a dummy end (i or j) set to 0."""
-    out = c.copy()
-    for i in range(indptr.shape[0] - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            if kind[i] == 2 or kind[indices[k]] == 2:
-                out[k] = 0.0
-    return out
-
-
 @nb.njit(cache=True, parallel=True)
 def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
     """coef * sum_j (tau_i + tau_j) . grad_i W_ij / (self_w + sum_j W_ij) on FLUID rows (eq. 8)."""
@@ -214,30 +204,6 @@ def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
         if den > 0.0:
             for b in range(d):
                 out[i, b] = coef * acc[b] / den
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _viscous_laplacian(indptr, indices, w, kind, u, mu, coef, harmonic):
-    """coef sum_j mu_ij w_ij (u_j - u_i) on FLUID rows, dummies skipped: the MPS Laplacian of u with the
-    pairwise viscosity mu_ij, the arithmetic or (``harmonic``) the harmonic mean of mu_i and mu_j."""
-    n, d = indptr.shape[0] - 1, u.shape[1]
-    out = np.zeros((n, d))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            if harmonic:
-                total = mu[i] + mu[j]
-                mij = 2.0 * mu[i] * mu[j] / total if total > 0.0 else 0.0
-            else:
-                mij = 0.5 * (mu[i] + mu[j])
-            f = coef * mij * w[k]
-            for b in range(d):
-                out[i, b] += f * (u[j, b] - u[i, b])
     return out
 
 
@@ -342,7 +308,7 @@ class XiangChenOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind,
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind,
                            self._laplacian_coef(pairs.re) * self._pair_weight(pairs))
 
     def pressure_gradient(self, pairs, p, rho):
@@ -378,9 +344,8 @@ class XiangChenOperators(mpsph.OperatorSet):
             u = np.ascontiguousarray(u, dtype=np.float64)
             mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
             acc -= c * self._divergence_of(pairs, self.stress(pairs, u, mu_all, transpose=False), rho)
-            acc += (c / rho) * _viscous_laplacian(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind,
-                                                  u, mu_all, self._laplacian_coef(pairs.re),
-                                                  self.params.viscosity_mean == "harmonic")
+            acc += c * apply_pairwise(pairs.indptr, pairs.indices, pairs.kind,
+                                      self.viscous_laplacian_coefficients(pairs, mu_all, rho), u)
         return acc
 
     def _split(self) -> None:
@@ -393,19 +358,18 @@ class XiangChenOperators(mpsph.OperatorSet):
     def supports_implicit(self):
         return self.params.null_mode_damping == 1.0
 
-    def viscous_coefficients(self, pairs, mu, rho):
-        """Split form only (``null_mode_damping`` = 1): k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s),
-        the compact MPS Laplacian of div(mu grad u); dummy pairs 0."""
-        self._split()
+    def viscous_laplacian_coefficients(self, pairs, mu, rho):
+        """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s) of L_mu, mu_ij as ``viscosity_mean`` says; dummy pairs 0."""
         mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (pairs.n_particles,)))
-        mi, mj = mu[pairs.rows()], mu[pairs.indices]
-        if self.params.viscosity_mean == "harmonic":
-            total = mi + mj
-            mij = np.divide(2.0 * mi * mj, total, out=np.zeros_like(total), where=total > 0.0)
-        else:
-            mij = 0.5 * (mi + mj)
-        k = self._laplacian_coef(pairs.re) / rho * self._pair_weight(pairs) * mij
-        return _skip_dummy(pairs.indptr, pairs.indices, pairs.kind, k)
+        return viscosity_coefficients(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind, mu,
+                                      self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
+                                      False)
+
+    def viscous_coefficients(self, pairs, mu, rho):
+        """Split form only (``null_mode_damping`` = 1): the k_ij of L_mu (:meth:`viscous_laplacian_coefficients`),
+        the compact MPS Laplacian of div(mu grad u)."""
+        self._split()
+        return self.viscous_laplacian_coefficients(pairs, mu, rho)
 
     def viscous_remainder(self, pairs, u, mu, rho):
         """Split form: <div(mu G^T)>_i / rho by eq. (8), the part outside :meth:`viscous_coefficients`."""

@@ -1,0 +1,62 @@
+"""Pairwise linear forms on the CSR pairs of one radius: sum_j k_ij (u_j - u_i).
+
+Shared by operator sets whose Laplacian-type terms are pair coefficients k_ij (1/s or 1/m^2): the
+classic MPS Laplacian and viscous term (Koshizuka & Oka 1996) and the compact correction of the
+Xiang & Chen 2012 set. Dummy particles (kind 2) take part in no pair.
+"""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True, parallel=True)
+def apply_pairwise(indptr, indices, kind, k, u):
+    """sum_j k_ij (u_j - u_i), (N, d), on the FLUID rows (zero elsewhere)."""
+    n, d = u.shape
+    out = np.zeros((n, d))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            for a in range(d):
+                out[i, a] += k[p] * (u[j, a] - u[i, a])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def viscosity_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid):
+    """k_ij = coef mu_ij w_ij per pair, 0 for a pair with a dummy end. mu_ij is the arithmetic or
+    (``harmonic``) the harmonic mean of mu_i and mu_j; with ``wall_fluid`` a FLUID-WALL pair takes the
+    fluid particle's mu."""
+    out = np.zeros(indices.shape[0])
+    for i in nb.prange(indptr.shape[0] - 1):
+        if kind[i] == 2:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            if wall_fluid and kind[i] == 0 and kind[j] == 1:
+                mij = mu[i]
+            elif wall_fluid and kind[i] == 1 and kind[j] == 0:
+                mij = mu[j]
+            elif harmonic:
+                s = mu[i] + mu[j]
+                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
+            else:
+                mij = 0.5 * (mu[i] + mu[j])
+            out[k] = coef * mij * w[k]
+    return out
+
+
+@nb.njit(cache=True)
+def skip_dummy(indptr, indices, kind, c):
+    """The coefficients c with every pair that has a dummy end (i or j) set to 0."""
+    out = c.copy()
+    for i in range(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if kind[i] == 2 or kind[indices[k]] == 2:
+                out[k] = 0.0
+    return out
