@@ -43,16 +43,22 @@ class Kernel(Component, ABC):
 
     ``weight`` is w(r) for 0 < r < re and 0 beyond, ``derivative`` is dw/dr, both vectorised over
     an array of distances and valid in ``dim`` = 2 or 3 dimensions. MPS weights are
-    dimensionless (w = re/r - 1); SPH kernels carry 1/m^dim and integrate to 1.
+    dimensionless (w = re/r - 1); SPH kernels carry 1/m^dim and integrate to 1 (``normalised``).
+    ``self_weight`` is w(0), the j = i term of an SPH density sum (inf for a weight singular there).
     """
 
     kind = "kernel"
+    normalised: ClassVar[bool] = False
 
     @abstractmethod
     def weight(self, r: np.ndarray, re: float, dim: int) -> np.ndarray: ...
 
     @abstractmethod
     def derivative(self, r: np.ndarray, re: float, dim: int) -> np.ndarray: ...
+
+    def self_weight(self, re: float, dim: int) -> float:
+        """w(0) (kernel units): the weight at zero distance; by default ``weight`` evaluated at r = 0."""
+        return float(self.weight(np.zeros(1), re, dim)[0])
 
 
 class OperatorSet(Component, ABC):
@@ -71,7 +77,8 @@ class OperatorSet(Component, ABC):
 
     @abstractmethod
     def number_density(self, pairs: Pairs) -> np.ndarray:
-        """n_i = sum_{j != i} w_ij, the method's measure of local compression (kernel units)."""
+        """n_i, the method's measure of local compression (kernel units): sum_{j != i} w_ij in MPS, the
+        SPH density sum_j W_ij including j = i divided by the particle mass in SPH."""
 
     @abstractmethod
     def reference_density(self, re: float) -> float:
@@ -146,6 +153,10 @@ class FreeSurfaceDetector(Component, ABC):
 
     kind = "free_surface"
     stage: ClassVar[str] = "free_surface"
+
+    def prepare(self, kernel: Kernel, l0: float, dim: int) -> None:
+        """Called once before the run (like :meth:`OperatorSet.prepare`); refuse a kernel here."""
+        self.kernel, self.l0, self.dim = kernel, l0, dim
 
     @abstractmethod
     def detect(self, ctx: StepContext) -> np.ndarray:

@@ -11,12 +11,12 @@ import numpy as np
 
 
 @nb.njit(cache=True, parallel=True)
-def apply_pairwise(indptr, indices, kind, k, u):
-    """sum_j k_ij (u_j - u_i), (N, d), on the FLUID rows (zero elsewhere)."""
+def apply_pairwise(indptr, indices, kind, k, u, wall_rows=False):
+    """sum_j k_ij (u_j - u_i), (N, d), on the FLUID rows (and the WALL rows with ``wall_rows``; zero elsewhere)."""
     n, d = u.shape
     out = np.zeros((n, d))
     for i in nb.prange(n):
-        if kind[i] != 0:
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
             continue
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]

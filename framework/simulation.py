@@ -118,6 +118,8 @@ class Simulation:
         l0, dim = scene.l0, scene.dim
         self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
         method.operators.prepare(method.kernel, l0, dim)
+        if method.free_surface is not None:
+            method.free_surface.prepare(method.kernel, l0, dim)
         radii = {stage: k * l0 for stage, k in method.radii.items()}
         self.search = NeighbourSearch(max(radii.values()), skin * l0, scene.period, scene.domain[0])
         self.timer = StageTimer()

@@ -75,7 +75,9 @@ class Pairs:
     |x_j - x_i| < re). Per pair k = (i, j): ``rij[k] = x_j - x_i`` (m; the MPS convention of
     Koshizuka & Oka, SPH operators use -rij), ``r[k] = |rij|`` (m), ``w[k] = w(r, re)`` and
     ``dw[k] = dw/dr`` (kernel units / m). ``kind`` is the particle kind array, so an operator can
-    skip dummy neighbours. Computed once per step and radius and shared by every operator.
+    skip dummy neighbours. Computed once per step and radius and shared by every operator;
+    ``cache`` holds what an operator set derives from these pairs alone (an SPH density), so it is
+    computed once per position update too.
     """
 
     re: float
@@ -86,6 +88,7 @@ class Pairs:
     w: np.ndarray
     dw: np.ndarray
     kind: np.ndarray
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n_particles(self) -> int:

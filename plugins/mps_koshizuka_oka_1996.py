@@ -86,6 +86,10 @@ class MPSWeight(mpsph.Kernel):
     def derivative(self, r, re, dim):
         return _mps_weight_derivative(np.asarray(r, dtype=np.float64), float(re))
 
+    def self_weight(self, re, dim):
+        """w(0) is infinite: the MPS weight has no self term (n_i sums over j != i)."""
+        return np.inf
+
 
 # ----------------------------------------------------------------------------- operator kernels
 

@@ -247,11 +247,8 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     # ------------------------------------------------------------------ weights and constants
     def self_weight(self, re: float) -> float:
-        """W(0) of the kernel (1/m^dim): its ``self_weight(re, dim)`` if it has one, else weight(0)."""
-        own = getattr(self.kernel, "self_weight", None)
-        if own is not None:
-            return float(own(re, self.dim))
-        return float(self.kernel.weight(np.zeros(1), re, self.dim)[0])
+        """W(0) of the kernel (1/m^dim), :meth:`mpsph.Kernel.self_weight`."""
+        return float(self.kernel.self_weight(re, self.dim))
 
     def operator_weight(self, r: np.ndarray, re: float) -> np.ndarray:
         """w(r) of the gradient, divergence and Laplacian (``gradient_weight``)."""

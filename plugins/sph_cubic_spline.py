@@ -60,6 +60,7 @@ class CubicSpline(mpsph.Kernel):
     """The cubic-spline kernel W(r; h = re/2) of eq. (5) of Xiang & Chen 2012, 1/m^dim, in 2D and 3D."""
 
     name = "cubic_spline"
+    normalised = True
 
     def weight(self, r, re, dim):
         r = np.asarray(r, dtype=np.float64)

@@ -1,0 +1,404 @@
+"""Incompressible SPH: Shao & Lo 2003 (Adv. Water Resour. 26, 787-800), on any SPH kernel.
+
+Notation (../shared/REFERENCE.md section 3): the pairs carry r_ij = x_j - x_i (the MPS convention),
+so grad_i W_ij = W'(r) (x_i - x_j)/r = -W'_ij r_ij / r, W' = dW/dr <= 0. Every particle (fluid, wall,
+dummy) has the same mass m = rho0 / n0, n0 = sum_j W_j over an interior particle of the initial
+lattice including j = i, so that the lattice has exactly rho0; then rho_i = rho0 n_i / n0 with the
+number density n_i = sum_j W_ij + W(0) and the volume V_i = m / rho_i = 1 / n_i. In these terms:
+
+- density            rho_i / rho0 = n_i / n0 (all kinds: walls and dummies complete the support)
+- gradient           <grad phi>_i = sum_j V_j (phi_j - phi_i) grad_i W_ij (for u: [i, a, b] = d u_b/d x_a),
+                     the SPH velocity gradient of the strain rate; FLUID and WALL rows
+- divergence         <div u>_i = sum_j V_j (u_j - u_i) . grad_i W_ij
+- pressure gradient  (1/rho grad p)_i = sum_j m (p_i/rho_i^2 + p_j/rho_j^2) grad_i W_ij
+                     = (n0/rho0) sum_j (p_i/n_i^2 + p_j/n_j^2) grad_i W_ij: antisymmetric pair by pair,
+                     so the pressure forces of all particles sum to zero (momentum is conserved)
+- Laplacian          the Shao-Lo form rho0 div((1/rho) grad phi)_i
+                     = sum_j 8 n0/(n_i + n_j)^2 (-r W'_ij)/(r^2 + eta^2) (phi_j - phi_i), eta = 0.1 h,
+                     h = re/2: symmetric, so the pressure matrix is SPD. On the square lattice with
+                     re = 2.6 l0 (h = 1.3 l0) it gives 3.9996 for x^2 + y^2 (exact: 4) and sum V W = 0.99995
+- viscous term       ``viscous_form = "stress"`` (Shao & Lo 2003): tau_i = mu_i (G_i + G_i^T), G the
+                     gradient above, and (1/rho div tau)_i = (n0/rho0) sum_j (tau_i/n_i^2 + tau_j/n_j^2) . grad_i W_ij.
+                     ``"split"``: div(mu grad u) by the Laplacian form of Morris, Fox & Zhu 1997
+                     (J. Comput. Phys. 136), sum_j m (mu_i + mu_j)/(rho_i rho_j) (-r W')/(r^2 + eta^2)
+                     (u_j - u_i) with (mu_i + mu_j)/2 replaced by the pairwise mean ``viscosity_mean``,
+                     and div(mu grad u^T) by the stress form; the first part is linear in u (the
+                     implicit viscous step solves it), the second is explicit.
+Dummy particles count in the density and, with the pressure the solver gives them, in the pressure
+gradient; they take part in no other sum (the core's wall treatment may turn them into walls for the
+viscous stages, mpsph.walls).
+
+The stress form composes two first differences, like eq. (8) of Xiang & Chen 2012: for a constant
+mu a lattice mode u = u_hat exp(i k.x) has the eigenvalues -(nu/n0^2)|s|^2 (shear) and -2(nu/n0^2)|s|^2
+(compression), s(k) = sum_j sin(k.r_j) grad W_j, and s = 0 at k = (0, pi)/l0 and (pi, pi)/l0: the
+row-alternating and checkerboard modes are never damped. The split form damps them.
+
+Pressure (projection, ``ISPHPressure``): with u* and x* = x^n + dt u* of the core's prediction,
+    div((1/rho*) grad p)_i = (rho0 - rho*_i)/(rho0 dt^2) = (1 - n*_i/n0)/dt^2   (density_invariant)
+    div((1/rho*) grad p)_i = <div u*>_i / dt                                     (divergence_free,
+                                                                     Cummins & Rudman 1999)
+or their sum (``mixed``: Asai, Aly, Sonoda & Sakai 2012, J. Appl. Math. 2012, 139583), the density
+term weighted by the relaxation gamma in both (gamma = 1: Shao & Lo). The pure density source is
+stiff near a free surface: on the square lattice with re = 2.6 l0 the second row under a flat
+surface has rho/rho0 = 0.9904, just above the 0.99 threshold, so it is not a Dirichlet row and its
+source 0.0096/dt^2 is 1e6 1/s^2 at dt = 1e-4 s: an l0 = 5 mm tank at rest blew up by 0.3 s.
+with p = 0 on free-surface particles (Dirichlet); fluid and wall particles are unknowns; then
+u^{n+1} = u* - dt (1/rho grad p), x^{n+1} = x^n + dt (u^n + u^{n+1})/2 (Shao & Lo's update).
+Walls (the same wall and dummy particles as MPS): wall particles solve the PPE; each dummy particle
+takes the pressure of its nearest wall particle plus the hydrostatic difference, p_d = p_w +
+rho0 g . (x_d - x_w) (the extrapolation of Adami, Hu & Adams 2012, J. Comput. Phys. 231, with the
+wall's own acceleration left out), so a fluid particle near a wall sees a full kernel support.
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+import numba as nb
+import numpy as np
+from scipy.spatial import cKDTree
+
+import mpsph
+from mpsph.lattice_constants import lattice_offsets
+from mpsph.linalg import SPDSolver, pairwise_matrix
+from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
+
+DUMMY, FLUID, WALL = mpsph.DUMMY, mpsph.FLUID, mpsph.WALL
+
+
+# ----------------------------------------------------------------------------- numba kernels
+
+@nb.njit(cache=True, parallel=True)
+def _number_density(indptr, w, w0):
+    n = indptr.shape[0] - 1
+    out = np.empty(n)
+    for i in nb.prange(n):
+        s = w0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += w[k]
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient(indptr, indices, rij, r, dw, kind, vol, phi):
+    """sum_j V_j (phi_j - phi_i) grad_i W_ij, (N, d, m) for phi (N, m); FLUID and WALL rows."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    m = phi.shape[1]
+    out = np.zeros((n, d, m))
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            f = -vol[j] * dw[k] / r[k]
+            for a in range(d):
+                for b in range(m):
+                    out[i, a, b] += f * rij[k, a] * (phi[j, b] - phi[i, b])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _divergence(indptr, indices, rij, r, dw, kind, vol, u):
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            dot = 0.0
+            for a in range(d):
+                dot += (u[j, a] - u[i, a]) * rij[k, a]
+            s += -vol[j] * dw[k] / r[k] * dot
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    m = t.shape[2]
+    out = np.zeros((n, m))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        ai = 1.0 / (n_i[i] * n_i[i])
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+                continue
+            aj = 1.0 / (n_i[j] * n_i[j])
+            f = -dw[k] / r[k]
+            for a in range(d):
+                g = f * rij[k, a]
+                for b in range(m):
+                    out[i, b] += (t[i, a, b] * ai + t[j, a, b] * aj) * g
+        for b in range(m):
+            out[i, b] *= coef
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _pair_weights(indptr, indices, r, dw, n_i, eta2, harmonic_density):
+    """(-r W')/(r^2 + eta^2) times 8/(n_i + n_j)^2 (the Shao-Lo Laplacian) or 2/(n_i n_j) (Morris), per pair."""
+    out = np.zeros(indices.shape[0])
+    for i in nb.prange(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            s = -r[k] * dw[k] / (r[k] * r[k] + eta2)
+            if harmonic_density:
+                out[k] = 2.0 * s / (n_i[i] * n_i[j])
+            else:
+                t = n_i[i] + n_i[j]
+                out[k] = 8.0 * s / (t * t)
+    return out
+
+
+# ----------------------------------------------------------------------------- operators
+
+class SPHOperators(mpsph.OperatorSet):
+    """The SPH operators of ISPH (Shao & Lo 2003) on the method's SPH kernel (module docstring)."""
+
+    name = "sph"
+
+    class Params(mpsph.Params):
+        eta: float = mpsph.param(0.1, unit="h", gt=0.0, description="eta of the Shao-Lo and Morris Laplacians, "
+                                 "(r^2 + eta^2) in the denominator, as a multiple of h = re/2")
+        viscous_form: Literal["stress", "split"] = mpsph.param(
+            "stress", unit="1", description="viscous term: the SPH divergence of the stress (Shao & Lo 2003), or "
+            "split (Morris 1997 Laplacian for div(mu grad u), implicit-capable, + stress form of div(mu grad u^T))")
+        viscosity_mean: Literal["arithmetic", "harmonic"] = mpsph.param(
+            "arithmetic", unit="1", description="pairwise mean mu_ij of the Morris Laplacian of the split form")
+
+    def prepare(self, kernel, l0, dim):
+        super().prepare(kernel, l0, dim)
+        self._n0: dict[float, float] = {}
+        w0 = kernel.self_weight(2.0 * l0, dim)
+        if not (kernel.normalised and np.isfinite(w0) and w0 > 0.0):
+            raise mpsph.MpsphError(
+                f"operators 'sph' need a normalised SPH kernel, finite at r = 0; kernel '{kernel.name}' "
+                f"{'is not normalised' if not kernel.normalised else f'gives W(0) = {w0}'}: use cubic_spline")
+
+    # ------------------------------------------------------------------ densities and volumes
+    def number_density(self, pairs):
+        """n_i = W(0) + sum_j W_ij (1/m^dim), all kinds; cached on the pairs."""
+        n = pairs.cache.get("sph_n")
+        if n is None:
+            n = _number_density(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
+            pairs.cache["sph_n"] = n
+        return n
+
+    def reference_density(self, re):
+        n0 = self._n0.get(re)
+        if n0 is None:
+            off = lattice_offsets(self.l0, re, self.dim)
+            n0 = float(np.sum(self.kernel.weight(np.linalg.norm(off, axis=1), re, self.dim))
+                       + self.kernel.self_weight(re, self.dim))
+            self._n0[re] = n0
+        return n0
+
+    def _eta2(self, re):
+        return (self.params.eta * 0.5 * re) ** 2
+
+    def _weights(self, pairs, morris: bool) -> np.ndarray:
+        key = "sph_morris" if morris else "sph_shao_lo"
+        c = pairs.cache.get(key)
+        if c is None:
+            c = _pair_weights(pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs),
+                              self._eta2(pairs.re), morris)
+            c *= self.reference_density(pairs.re)
+            pairs.cache[key] = c
+        return c
+
+    # ------------------------------------------------------------------ operators
+    def gradient(self, pairs, phi):
+        phi = np.asarray(phi, dtype=np.float64)
+        field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
+        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+                        1.0 / self.number_density(pairs), field)
+        return out[:, :, 0] if phi.ndim == 1 else out
+
+    def divergence(self, pairs, u):
+        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+                           1.0 / self.number_density(pairs), np.ascontiguousarray(u, dtype=np.float64))
+
+    def laplacian_coefficients(self, pairs):
+        """c_ij = 8 n0/(n_i + n_j)^2 (-r W')/(r^2 + eta^2), 1/m^2: rho0 div((1/rho) grad phi) = sum_j c_ij (phi_j - phi_i)."""
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._weights(pairs, False))
+
+    def laplacian(self, pairs, phi):
+        phi = np.asarray(phi, dtype=np.float64)
+        field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
+        return apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.laplacian_coefficients(pairs),
+                              field, True).reshape(phi.shape)
+
+    def pressure_gradient(self, pairs, p, rho):
+        """(1/rho grad p)_i, symmetric form, FLUID rows; dummies take part with the pressure they are given."""
+        t = np.ascontiguousarray(np.asarray(p, dtype=np.float64)[:, None, None] * np.eye(self.dim)[None])
+        return _symmetric_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+                                     self.number_density(pairs), t, self.reference_density(pairs.re) / rho, True)
+
+    # ------------------------------------------------------------------ viscosity
+    def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
+        """tau_i = mu_i (G_i + G_i^T) (Pa), G the SPH velocity gradient; ``transpose=False``: mu_i G_i^T only."""
+        grad = self.gradient(pairs, np.asarray(u, dtype=np.float64))
+        mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
+        gt = np.swapaxes(grad, 1, 2)
+        return np.ascontiguousarray(mu[:, None, None] * (grad + gt if transpose else gt))
+
+    def _divergence_of(self, pairs, tau, rho):
+        return _symmetric_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+                                     self.number_density(pairs), tau, self.reference_density(pairs.re) / rho, False)
+
+    def viscous_acceleration(self, pairs, u, mu, rho):
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        if self.params.viscous_form == "stress":
+            return self._divergence_of(pairs, self.stress(pairs, u, mu), rho)
+        return (apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
+                + self.viscous_remainder(pairs, u, mu, rho))
+
+    def supports_implicit(self):
+        return self.params.viscous_form == "split"
+
+    def viscous_coefficients(self, pairs, mu, rho):
+        """Split form: the Morris Laplacian, k_ij = 2 mu_ij n0/(rho0 n_i n_j) (-r W'_ij)/(r^2 + eta^2) (1/s)."""
+        if self.params.viscous_form != "split":
+            raise NotImplementedError("operators 'sph': an implicit viscous step needs viscous_form: split (the "
+                                      "stress form has no symmetric linear form): use viscous_step: explicit")
+        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (pairs.n_particles,)))
+        return viscosity_coefficients(pairs.indptr, pairs.indices, self._weights(pairs, True), pairs.kind, mu,
+                                      1.0 / rho, self.params.viscosity_mean == "harmonic", False)
+
+    def viscous_remainder(self, pairs, u, mu, rho):
+        """Split form: (1/rho) div(mu G^T) by the stress form, the part the Morris Laplacian leaves out."""
+        if self.params.viscous_form != "split":
+            return None
+        return self._divergence_of(pairs, self.stress(pairs, u, mu, transpose=False), rho)
+
+    def viscous_spectrum(self, re: float) -> tuple[float, float, float]:
+        """Maxima over the Brillouin zone of L(k), |s(k)|^2/n0^2 and their sum, 1/m^2, on the lattice of a
+        constant viscosity: L(k) = sum_j (2/n0)(-r W'_j)/(r_j^2 + eta^2)(1 - cos k.r_j) is the Morris
+        Laplacian's symbol, |s|^2/n0^2 the shear rate of the stress form (twice it in compression)."""
+        off = lattice_offsets(self.l0, re, self.dim)
+        r = np.linalg.norm(off, axis=1)
+        dw = self.kernel.derivative(r, re, self.dim)
+        n0 = self.reference_density(re)
+        lap = 2.0 / n0 * (-r * dw) / (r**2 + self._eta2(re))
+        grad = (-dw / r)[:, None] * off  # grad_i W of each neighbour, up to the sign
+        axis = np.linspace(0.0, np.pi / self.l0, 49 if self.dim == 2 else 21)
+        k = np.stack(np.meshgrid(*[axis] * self.dim, indexing="ij"), axis=-1).reshape(-1, self.dim)
+        phase = k @ off.T
+        L = (1.0 - np.cos(phase)) @ lap
+        s = np.sin(phase) @ grad
+        S = np.einsum("ka,ka->k", s, s) / n0**2
+        return float(L.max()), float(S.max()), float((L + S).max())
+
+    def explicit_viscous_limit(self, re, nu_max):
+        """Forward-Euler bound (s) for a constant nu_max inside the lattice, from the Fourier symbols of
+        :meth:`viscous_spectrum`: 2/(2 nu max|s|^2/n0^2) for the stress form, 2/(nu max(L + |s|^2/n0^2))
+        for the split form explicit (a free surface, where n_i is smaller, is somewhat stiffer)."""
+        if nu_max <= 0:
+            return np.inf
+        L, S, both = self.viscous_spectrum(re)
+        if self.params.viscous_form == "stress":
+            return 1.0 / (nu_max * S)
+        return 2.0 / (nu_max * both)
+
+
+# ----------------------------------------------------------------------------- pressure
+
+class ISPHPressure(mpsph.PressureSolver):
+    """The ISPH projection of Shao & Lo 2003 (module docstring): PPE, correction, position update."""
+
+    name = "isph_ppe"
+    stages = ("pressure", "operators")
+
+    class Params(mpsph.Params):
+        source: Literal["density_invariant", "divergence_free", "mixed"] = mpsph.param(
+            "divergence_free", unit="1", description="PPE source: gamma (rho0 - rho*)/(rho0 dt^2) (Shao & Lo 2003), "
+            "div u*/dt (Cummins & Rudman 1999), or their sum (mixed, Asai et al. 2012)")
+        relaxation: float = mpsph.param(1.0, unit="1", ge=0.0, le=1.0,
+                                        description="gamma, the weight of the density deviation in the source")
+        clip_negative: bool = mpsph.param(True, unit="1", description="set negative pressures to 0 after the solve")
+        dummy_pressure: Literal["hydrostatic", "copy"] = mpsph.param(
+            "hydrostatic", unit="1", description="pressure of a dummy particle: its nearest wall particle's plus "
+            "rho0 g . (x_d - x_w), or that wall particle's pressure alone")
+        position_update: Literal["trapezoidal", "projected"] = mpsph.param(
+            "trapezoidal", unit="1", description="x^{n+1} = x^n + dt (u^n + u^{n+1})/2 (Shao & Lo 2003) or "
+            "x^n + dt u^{n+1} (the positions whose density the PPE corrected)")
+        rtol: float = mpsph.param(1e-8, unit="1", gt=0.0, lt=1.0, description="relative residual of the CG solve")
+        max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
+        preconditioner: Literal["auto", "amg", "jacobi", "none"] = mpsph.param(
+            "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, Jacobi, none, or auto by size")
+
+    def __init__(self, params=None, **values):
+        super().__init__(params, **values)
+        self._solver = SPDSolver(self.params.preconditioner, rtol=self.params.rtol, maxiter=self.params.max_iterations)
+        self._backing: np.ndarray | None = None
+
+    def _wall_of_dummies(self, st) -> tuple[np.ndarray, np.ndarray]:
+        """(dummy indices, index of the nearest WALL particle of each), fixed at the first step (walls move rigidly)."""
+        if self._backing is None:
+            dummies, walls = np.flatnonzero(st.kind == DUMMY), np.flatnonzero(st.kind == WALL)
+            nearest = walls[cKDTree(st.x[walls]).query(st.x[dummies])[1]] if walls.size and dummies.size \
+                else np.zeros(0, dtype=np.int64)
+            self._backing = (dummies if walls.size else dummies[:0], nearest)
+        return self._backing
+
+    def solve(self, ctx):
+        prm, st, ops = self.params, ctx.state, ctx.operators
+        rho, dt = ctx.rho, ctx.dt
+        pairs = ctx.pairs("pressure")
+        b = np.zeros(st.n)
+        if prm.source in ("density_invariant", "mixed"):
+            b += prm.relaxation * (1.0 - ops.number_density(pairs) / ops.reference_density(pairs.re)) / dt**2
+        if prm.source in ("divergence_free", "mixed"):
+            b += ops.divergence(pairs, st.u) / dt
+        rows = st.kind != DUMMY
+        row_of = np.full(st.n, -1, dtype=np.int64)
+        row_of[rows] = np.arange(int(rows.sum()))
+        with ctx.timer("pressure_assembly"):
+            A = pairwise_matrix(pairs.indptr, pairs.indices, ops.laplacian_coefficients(pairs), row_of, st.surface, 0.0)
+            rhs = np.where(st.surface, 0.0, -rho * b)[rows]  # A = -rho0 div(1/rho grad): A p = -rho0 b
+            closed = not st.surface[rows].any()
+            if closed:  # no Dirichlet row: p is defined up to a constant
+                rhs -= rhs.mean()
+        with ctx.timer("pressure_solve"):
+            res = self._solver.solve(A, rhs)
+        p = np.zeros(st.n)
+        p[rows] = res.x
+        if closed:
+            p[rows] -= res.x.min()
+        if prm.clip_negative:
+            np.maximum(p, 0.0, out=p)
+        dummies, walls = self._wall_of_dummies(st)
+        p[dummies] = p[walls]
+        if prm.dummy_pressure == "hydrostatic":
+            p[dummies] += rho * (st.x[dummies] - st.x[walls]) @ np.asarray(ctx.gravity, dtype=np.float64)
+        st.p = p
+        acc = ops.pressure_gradient(ctx.pairs("operators"), p, rho)
+        fluid = st.kind == FLUID
+        x_n, u_n = ctx.previous
+        st.u[fluid] -= dt * acc[fluid]
+        if prm.position_update == "trapezoidal":
+            st.x[fluid] = x_n[fluid] + 0.5 * dt * (u_n[fluid] + st.u[fluid])
+        else:
+            st.x[fluid] = x_n[fluid] + dt * st.u[fluid]
+        ctx.moved()
+        return mpsph.SolveInfo(res.iterations, res.residual, int(rows.sum() - st.surface[rows].sum()), res.converged)
+
+
+@mpsph.hookimpl
+def mpsph_operator_sets():
+    return [SPHOperators]
+
+
+@mpsph.hookimpl
+def mpsph_pressure_solvers():
+    return [ISPHPressure]
