@@ -32,7 +32,7 @@
 # profile is averaged over the last T of 8 T (the plug is within 1% of its final speed after 5 T).
 # Run: mpsph run studies/bingham_poiseuille.yaml
 name: bingham_poiseuille
-description: Plane Poiseuille flow of a Bingham fluid (Papanastasiou, m = 100 s), y0/h = 0.3, classic MPS and the split SPH-kernel MPS, implicit viscosity.
+description: Plane Poiseuille flow of a Bingham fluid (Papanastasiou, m = 100 s), y0/h = 0.3, classic MPS, the split SPH-kernel MPS and ISPH (split viscous form), implicit viscosity.
 scene:
   name: channel
   half_gap: 0.01          # m
@@ -54,6 +54,13 @@ methods:
     operators: {name: xiang_chen, null_mode_damping: 1.0, viscosity_mean: harmonic}
     pressure: {name: mps_ppe}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    viscous_step: implicit
+    wall_velocity: mirror
+  isph_split:                  # ISPH, Morris Laplacian implicit + stress form of mu grad u^T explicit
+    kernel: cubic_spline
+    operators: {name: sph, viscous_form: split, viscosity_mean: harmonic}
+    pressure: {name: isph_ppe}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
     viscous_step: implicit
     wall_velocity: mirror
 resolutions: [0.001]      # m: 20 particles across the gap, y0 = 3 l0

@@ -3,8 +3,13 @@
 # settles completely; the summary reports the time mean of the floor pressure over the last 0.2 s
 # (as a fraction of rho g H), its noise (standard deviation over time) and the largest spurious
 # speed in that window. Run: mpsph run studies/hydrostatic_tank.yaml
+#
+# ISPH's pure density-invariant source (Shao & Lo 2003, `source: density_invariant`) is not used:
+# the second row under the surface has rho/rho0 = 0.9904 (kernel truncation), just above the 0.99
+# threshold, and its source 0.0096/dt^2 sucks the surface in; at dt = 1e-4 s the tank blew up at
+# 0.29 s (0.32 s clipped at p >= 0: 1.067 rho g H, noise 0.76). The divergence-free source holds.
 name: hydrostatic_tank
-description: Classic MPS, water at rest, depth H = 0.1 m, l0 = 5 mm, 1 s.
+description: Classic MPS and ISPH, water at rest, depth H = 0.1 m, l0 = 5 mm, 1 s.
 scene:
   name: hydrostatic_tank
   width: 0.1          # m
@@ -22,6 +27,12 @@ methods:
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}
+  isph:                       # Shao & Lo 2003 with the divergence-free source (plugin isph_shao_lo_2003)
+    kernel: cubic_spline
+    operators: sph
+    free_surface: {name: density_ratio, threshold: 0.99}
+    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}   # h = 1.3 l0
 resolutions: [0.005]  # m
 time:
   end: 1.0            # s

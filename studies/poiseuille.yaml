@@ -1,9 +1,9 @@
 # Plane Poiseuille flow of a Newtonian fluid driven by a body force, periodic along the channel
 # (../shared/REFERENCE.md section 6): u = G (h y - y^2/2)/mu, U = G h^2/(2 mu). With mu = 1 Pa s,
 # rho = 1000 kg/m^3, h = 0.01 m, f = 0.2 m/s^2 (G = 200 Pa/m): U = 0.01 m/s; the flow is steady
-# after a few h^2/nu = 0.1 s. Classic MPS with an explicit and an implicit viscous step.
+# after a few h^2/nu = 0.1 s. Classic MPS with an explicit and an implicit viscous step, and ISPH.
 name: poiseuille
-description: Newtonian plane Poiseuille flow, classic MPS, explicit and implicit viscosity.
+description: Newtonian plane Poiseuille flow, classic MPS (explicit and implicit viscosity) and ISPH (split viscous form).
 scene:
   name: channel
   half_gap: 0.01        # m
@@ -26,6 +26,12 @@ methods:
     pressure: {name: mps_ppe}
     radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}
     viscous_step: implicit
+  isph_split:           # ISPH (Shao & Lo 2003) with the Morris Laplacian for div(mu grad u); the stress
+    kernel: cubic_spline  # form of Shao & Lo is in poiseuille_sph_stress.yaml (it fails this bound)
+    operators: {name: sph, viscous_form: split}
+    pressure: {name: isph_ppe}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
+    wall_velocity: mirror
 resolutions: [0.001]    # m: 20 particles across the gap
 time:
   end: 0.4              # s (4 h^2/nu: the slowest mode has decayed to exp(-pi^2 nu t/(4 h^2)) = 5e-5)

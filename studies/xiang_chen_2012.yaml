@@ -1,6 +1,6 @@
 # The flagship: the Cross-fluid dam break of Xiang & Chen 2012 ("An improved MPS method for
 # non-Newtonian free-surface flows", section 2; ../shared/REFERENCE.md section 1), traditional MPS
-# against the SPH-kernel MPS of the paper. A mud-water mixture, rho = 1200 kg/m^3, as a Cross fluid
+# against the SPH-kernel MPS of the paper and ISPH (Shao & Lo 2003), the paper's three methods. A mud-water mixture, rho = 1200 kg/m^3, as a Cross fluid
 # with the paper's eq. (12): mu_B = 0.07 Pa s, tau_B = 25 Pa (mu_0 = 70 Pa s, K = 2.8 s, m = 1).
 #
 # Geometry, inferred from the paper's particle counts (the paper only says "a 2 m long flume holding
@@ -18,6 +18,14 @@
 # mpsph.walls): on plane Poiseuille flow at re = 3.1 l0 it brings classic MPS from 4% to 0.5% RMS
 # error and the SPH-kernel MPS from 45% to 7% (tests/test_poiseuille.py).
 #
+# ISPH (plugin isph_shao_lo_2003): cubic spline with h = 1.3 l0 (re = 2.6 l0 for every stage: the
+# lattice Laplacian of x^2 + y^2 is then 3.9996 for 4), free surface where rho*/rho0 < 0.99, the
+# divergence-free source with negative pressures clipped. Shao & Lo's own density-invariant source
+# left the domain at 0.377 s here (a splash: its source (rho0 - rho*)/(rho0 dt^2) is stiff at
+# dt = 1e-4 s where the kernel is truncated under the surface; studies/hydrostatic_tank.yaml).
+# `isph` is Shao & Lo's viscous term (the SPH divergence of the stress), `isph_split` the Morris
+# Laplacian for div(mu grad u), the one that passes plane Poiseuille flow (tests/test_poiseuille.py).
+#
 # The Komatina & Jovanovic 1997 measurements the paper compares with are not public; a user who has
 # them adds `reference: <csv>` to the front_position metric (columns 't [s]', 'front [m]') or to the
 # surface_profile metric (columns 't [s]', 'x [m]', 'h [m]'). Run: mpsph run studies/xiang_chen_2012.yaml
@@ -25,7 +33,7 @@ name: xiang_chen_2012
 description: >
   Cross-fluid dam break of Xiang & Chen 2012 (reservoir 2.0 m x 0.1 m, l0 = 0.01 m, to t = 0.6 s):
   traditional MPS against the SPH-kernel MPS, with free-surface detection at 2.1 l0 and at 3.1 l0,
-  and the SPH-kernel MPS in its split form.
+  and the SPH-kernel MPS in its split form, and ISPH (Shao & Lo 2003) with its stress form and split.
 scene:
   name: dam_break
   column_width: 2.0          # m, reservoir length
@@ -66,6 +74,20 @@ methods:
     free_surface: {name: number_density, beta: 0.97}
     pressure: {name: mps_ppe}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    wall_velocity: mirror
+  isph:
+    kernel: cubic_spline
+    operators: sph             # Shao & Lo 2003: SPH divergence of tau, SPH velocity gradient
+    free_surface: {name: density_ratio, threshold: 0.99}
+    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
+    wall_velocity: mirror
+  isph_split:
+    kernel: cubic_spline
+    operators: {name: sph, viscous_form: split}
+    free_surface: {name: density_ratio, threshold: 0.99}
+    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
     wall_velocity: mirror
 resolutions: [0.01]          # m, the paper's l0
 time:

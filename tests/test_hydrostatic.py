@@ -1,6 +1,6 @@
-"""Water at rest: classic MPS holds the hydrostatic pressure p = rho g H at the floor.
+"""Water at rest: classic MPS and ISPH hold the hydrostatic pressure p = rho g H at the floor.
 
-Bound (issue 2): the time mean of the lowest fluid row's pressure over the last 0.2 s of 1 s is
+Bound (issues 2 and 4): for each method, the time mean of the lowest fluid row's pressure over the last 0.2 s of 1 s is
 within 5% of rho g H (H = 0.1 m, l0 = 5 mm, H/l0 = 20), at dt = 5e-4 s and 1e-4 s with the same
 default settings. Classic MPS never settles, so the noise (standard deviation over time of that
 row mean) and the largest spurious speed are measured and printed, not bounded.
@@ -20,13 +20,14 @@ from mpsph.runner import run_study
 def test_floor_pressure_is_rho_g_h(registry, tmp_path, dt):
     study = load("hydrostatic_tank.yaml", registry, dt=dt, snapshots=(0.0, 1.0))
     result = run_study(study, tmp_path, quiet=True)
-    row = result.rows[0]
-    assert row["status"] == "finished", row["diagnosis"]
-    print(f"\nhydrostatic dt={dt}: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}, noise "
-          f"{row['floor_pressure_noise']:.4f}, largest spurious speed {row['floor_speed_max']:.4f} m/s")
-    (tmp_path / "hydrostatic.json").write_text(json.dumps(row, default=str))
-    assert abs(row["floor_pressure_ratio"] - 1.0) < 0.05  # the bound of issue 2
-    assert row["floor_pressure_expected"] == pytest.approx(1000 * 9.81 * 0.1)
+    assert {row["method"] for row in result.rows} == {"classic_mps", "isph"}
+    for row in result.rows:
+        assert row["status"] == "finished", row["diagnosis"]
+        print(f"\n{row['method']} hydrostatic dt={dt}: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}, noise "
+              f"{row['floor_pressure_noise']:.4f}, largest spurious speed {row['floor_speed_max']:.4f} m/s")
+        assert abs(row["floor_pressure_ratio"] - 1.0) < 0.05, row["method"]  # the bound of issues 2 and 4
+        assert row["floor_pressure_expected"] == pytest.approx(1000 * 9.81 * 0.1)
+    (tmp_path / "hydrostatic.json").write_text(json.dumps(result.rows, default=str))
 
 
 def test_hydrostatic_3d_smoke(registry, tmp_path):
@@ -44,10 +45,12 @@ def test_hydrostatic_3d_smoke(registry, tmp_path):
 
     metric = ComponentSpec("metric", "floor_pressure", study.metrics[0].params.model_copy(update={"window": 0.05}))
     study = dataclasses.replace(study, scene=ComponentSpec("scene", scene.name, params), metrics=(metric,))
-    row = run_study(study, tmp_path, quiet=True).rows[0]
-    assert row["status"] == "finished", row["diagnosis"]
-    print(f"\nhydrostatic 3D: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}")
-    assert abs(row["floor_pressure_ratio"] - 1.0) < 0.15
+    rows = run_study(study, tmp_path, quiet=True).rows
+    for row in rows:  # classic MPS and ISPH
+        assert row["status"] == "finished", row["diagnosis"]
+        print(f"\n{row['method']} hydrostatic 3D: p_floor/(rho g H) = {row['floor_pressure_ratio']:.4f}")
+        assert abs(row["floor_pressure_ratio"] - 1.0) < 0.15, row["method"]
+    row = rows[0]
     case = json.loads((tmp_path / row["case"] / "case.json").read_text())
     assert case["dim"] == 3
     import meshio

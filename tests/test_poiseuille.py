@@ -38,7 +38,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import STUDIES, load
+from conftest import STUDIES, load, with_resolutions
 from mpsph.runner import run_study
 from mpsph.study import parse_study
 
@@ -46,7 +46,7 @@ from mpsph.study import parse_study
 def test_newtonian_poiseuille_profile(registry, tmp_path):
     result = run_study(load("poiseuille.yaml", registry), tmp_path, quiet=True)
     rows = {r["method"]: r for r in result.rows}
-    assert set(rows) == {"mps_explicit", "mps_implicit"}
+    assert set(rows) == {"mps_explicit", "mps_implicit", "isph_split"}
     for method, row in rows.items():
         assert row["status"] == "finished", row["diagnosis"]
         print(f"\n{method}: RMS error {row['profile_error_rms']:.4f}, centreline {row['profile_speed_max']:.5f} "
@@ -78,7 +78,7 @@ def bingham_study(registry, ratio: float, spacing: float, dt_over_T: float = 1 /
 
 def _bingham_rows(registry, tmp_path, ratio, spacing, **time):
     result = run_study(bingham_study(registry, ratio, spacing, **time), tmp_path, quiet=True)
-    assert {row["method"] for row in result.rows} == {"mps_implicit", "xiang_chen_split"}
+    assert {row["method"] for row in result.rows} == {"mps_implicit", "xiang_chen_split", "isph_split"}
     for row in result.rows:
         assert row["status"] == "finished", row["diagnosis"]
         l0 = row["spacing"]
@@ -176,18 +176,28 @@ def test_plug_half_width_of_the_exact_profile(rows_per_half):
 
 
 @pytest.mark.slow
-def test_xiang_chen_poiseuille_needs_the_null_mode_correction(registry, tmp_path):
-    """The SPH-kernel MPS as the paper writes it leaves a row-alternating profile (measured 7.4% RMS,
-    rows alternately about 8% fast and slow): a real defect of eq. (10) + (8), so the test asserts it
-    is there (> 3%) rather than hiding it. The split form (null_mode_damping 1) meets the Newtonian
-    bound of 2% (measured 0.15%)."""
-    result = run_study(load("poiseuille_xiang_chen.yaml", registry), tmp_path, quiet=True)
-    rows = {r["method"]: r for r in result.rows}
-    for method, row in rows.items():
+def test_sph_stress_forms_fail_poiseuille_and_their_split_forms_pass(registry, tmp_path):
+    """The SPH divergence of the stress, as both papers write it, at 20 and 40 particles across.
+
+    - SPH-kernel MPS (Xiang & Chen 2012, eq. 10 + 8): a row-alternating profile (measured 7.4% RMS
+      at 20 across, rows alternately about 8% fast and slow), a real defect of the two first
+      differences, so the test asserts it is there (> 3%) rather than hiding it; its split form
+      (null_mode_damping 1) meets the Newtonian bound of 2% (0.15%).
+    - ISPH (Shao & Lo 2003, stress form): 2.0% at 20 across, 13% at 40 across (smooth, too slow,
+      0.42 U on the first row): it does not converge, so the test asserts the growth; the split
+      form (Morris Laplacian, studies/poiseuille.yaml) gives 0.38% and 0.41%.
+    """
+    study = with_resolutions(load("poiseuille_sph_stress.yaml", registry), [0.001, 0.0005])
+    result = run_study(study, tmp_path, quiet=True)
+    rows = {(r["method"], r["spacing"]): r for r in result.rows}
+    for key, row in rows.items():
         assert row["status"] == "finished", row["diagnosis"]
-        print(f"\n{method}: RMS error {row['profile_error_rms']:.4f}")
-    assert rows["xiang_chen_split"]["profile_error_rms"] < 0.02
-    literal = rows["xiang_chen"]
-    u = np.array([p["u"] / p["u_exact"] for p in literal["profile"]])
-    assert literal["profile_error_rms"] > 0.03
-    assert np.mean(np.abs(np.diff(np.sign(np.diff(u))))) > 1.5  # the slope changes sign at almost every row
+        print(f"\n{key}: RMS error {row['profile_error_rms']:.4f}")
+    for l0 in (0.001, 0.0005):
+        assert rows["xiang_chen_split", l0]["profile_error_rms"] < 0.02
+        literal = rows["xiang_chen", l0]
+        u = np.array([p["u"] / p["u_exact"] for p in literal["profile"]])
+        assert literal["profile_error_rms"] > 0.03
+        assert np.mean(np.abs(np.diff(np.sign(np.diff(u))))) > 1.5  # the slope changes sign at almost every row
+    assert rows["isph_stress", 0.0005]["profile_error_rms"] > 2 * rows["isph_stress", 0.001]["profile_error_rms"]
+    assert rows["isph_stress", 0.0005]["profile_error_rms"] > 0.05

@@ -33,6 +33,8 @@ def test_the_paper_settings_are_those_of_the_study(registry):
     radii = {label: m.radii for label, m in study.methods.items()}
     assert radii["xiang_chen"] == {"operators": 3.1, "free_surface": 2.1, "pressure": 4.1}
     assert radii["xiang_chen_fs31"]["free_surface"] == 3.1
+    isph = study.methods["isph"]
+    assert (isph.operators.name, isph.pressure.name, isph.free_surface.name) == ("sph", "isph_ppe", "density_ratio")
 
 
 def test_every_method_starts_and_reports(registry, tmp_path):
@@ -40,7 +42,8 @@ def test_every_method_starts_and_reports(registry, tmp_path):
     needs it) and its summary names the front at the report times it reached."""
     study = load(STUDY, registry, end=0.003, samples=0.001, snapshots=(0.003,))
     result = run_study(study, tmp_path, quiet=True)
-    assert len(result.rows) == 4
+    assert {row["method"] for row in result.rows} == {"traditional_mps", "xiang_chen", "xiang_chen_fs31",
+                                                      "xiang_chen_split", "isph", "isph_split"}
     for row in result.rows:
         assert row["status"] == "finished", row["diagnosis"]
         assert row["front_at_0.37s"] is None  # not reached in a smoke run
