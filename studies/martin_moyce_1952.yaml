@@ -14,7 +14,8 @@
 #   spacing of the coarser run is 2.2% of the front).
 name: martin_moyce_1952
 description: >
-  Classic MPS on the collapse of a water column of width a and height 2a, at a/l0 = 20, 40 and 60,
+  Classic MPS, the SPH-kernel MPS (Xiang & Chen 2012) and ISPH (Shao & Lo 2003) on the collapse of
+  a water column of width a and height 2a, at a/l0 = 20, 40 and 60,
   against the surge-front data of Martin & Moyce 1952 (raw, and after one fitted time shift that
   accounts for the gate's lifting time in the experiment).
 scene:
@@ -36,6 +37,20 @@ methods:
     pressure: {name: mps_ppe}
     radii: {operators: 2.1, free_surface: 2.1, pressure: 3.1}   # multiples of l0
     wall_velocity: free_slip   # the boundary layer is thinner than l0 (see above)
+  sph_kernel_mps:              # Xiang & Chen 2012 at the paper's radii
+    kernel: cubic_spline
+    operators: xiang_chen
+    free_surface: {name: number_density, beta: 0.97}
+    pressure: {name: mps_ppe}
+    radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
+    wall_velocity: free_slip
+  isph:                        # Shao & Lo 2003, divergence-free source (studies/hydrostatic_tank.yaml says why)
+    kernel: cubic_spline
+    operators: sph
+    free_surface: {name: density_ratio, threshold: 0.99}
+    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true}
+    radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
+    wall_velocity: free_slip
 resolutions: [0.0028575, 0.00142875, 0.0009525]   # l0 in m: a/l0 = 20, 40, 60
 time:
   end: 0.2          # s (T = 3.7)

@@ -1,15 +1,20 @@
-"""Classic MPS against the water-column collapse of Martin & Moyce 1952 (front position Z(T)).
+"""Three methods against the water-column collapse of Martin & Moyce 1952 (front position Z(T)):
+classic MPS, the SPH-kernel MPS of Xiang & Chen 2012 and ISPH (Shao & Lo 2003).
 
-Bounds (issue 2), for every data point with T <= 3.5:
+Bounds (issues 2 and 4), for every method and every data point with T <= 3.5:
 - raw: |Z - Z_data| / Z_data < 20%. Simulations lead this experiment early on (the gate's
   lifting time): a plain classic-MPS prototype was 12% to 20% ahead at every point.
 - after one fitted time shift (expected 0.2 to 0.35 in T): < 3% at every point.
-- the two finest resolutions within 2% of each other at the data points (slow test, the full study).
+- the two finest resolutions of classic MPS within 2% of each other at the data points (slow test,
+  the full study);
+- at the finest resolution (a/l0 = 60) the three methods' fronts within 5% of each other at every
+  data point (slow test).
 """
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from conftest import load, with_resolutions
@@ -26,13 +31,15 @@ def _check(row):
 
 
 def test_front_position_coarse(registry, tmp_path):
-    """a/l0 = 20: the raw and time-shifted bounds already hold at the coarsest resolution."""
+    """a/l0 = 20: the raw and time-shifted bounds already hold at the coarsest resolution, for every method."""
     study = with_resolutions(load("martin_moyce_1952.yaml", registry, snapshots=(0.0, 0.2)), [0.0028575])
     result = run_study(study, tmp_path, quiet=True)
+    assert {row["method"] for row in result.rows} == {"classic_mps", "sph_kernel_mps", "isph"}
+    for row in result.rows:
+        print(f"\nMartin & Moyce {row['method']} a/l0=20: raw error max {row['front_error_max']:.3f}, shift "
+              f"{row['front_shift']:.3f}, shifted error max {row['front_shifted_error_max']:.3f}")
+        _check(row)
     row = result.rows[0]
-    print(f"\nMartin & Moyce a/l0=20: raw error max {row['front_error_max']:.3f}, shift {row['front_shift']:.3f}, "
-          f"shifted error max {row['front_shifted_error_max']:.3f}")
-    _check(row)
     assert (tmp_path / "front_position.png").stat().st_size > 10_000  # the figure was drawn
     case = json.loads((tmp_path / row["case"] / "case.json").read_text())
     assert "strain_rate" not in case["stages"]  # a Newtonian fluid needs no strain rate
@@ -40,7 +47,7 @@ def test_front_position_coarse(registry, tmp_path):
 
 @pytest.fixture(scope="module")
 def full_study(registry, tmp_path_factory):
-    """The full study, a/l0 = 20, 40, 60 (about 15 minutes on 2 cores)."""
+    """The full study, three methods at a/l0 = 20, 40, 60 (about 45 minutes on 2 cores)."""
     return run_study(load("martin_moyce_1952.yaml", registry), tmp_path_factory.mktemp("mm"), quiet=True)
 
 
@@ -88,3 +95,16 @@ def test_compare_reports_the_difference_between_resolutions(registry):
     out = metric.compare(cases)
     assert out["front_finest_pair_max_rel_diff"] == pytest.approx(0.01, rel=1e-9)  # interpolation is exact here
     assert out["front_finest_pair_data_max_rel_diff"] == pytest.approx(0.01, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_three_methods_agree_at_the_finest_resolution(full_study):
+    """a/l0 = 60: at every data point the fronts of the three methods within 5% of each other
+    ((max - min)/min of Z over the methods)."""
+    finest = min(row["spacing"] for row in full_study.rows)
+    rows = [row for row in full_study.rows if row["spacing"] == finest]
+    assert len(rows) == 3
+    Z = np.array([[p["Z"] for p in row["front_points"]] for row in rows])
+    spread = (Z.max(axis=0) - Z.min(axis=0)) / Z.min(axis=0)
+    print("\nspread of the three fronts at the data points: " + ", ".join(f"{s:.3f}" for s in spread))
+    assert spread.max() < 0.05
