@@ -231,3 +231,27 @@ def test_stress_form_has_no_implicit_form_and_split_has():
     assert operators(viscous_form="split").supports_implicit()
     with pytest.raises(NotImplementedError, match="split"):
         operators().viscous_coefficients(make_pairs(square(5)), np.ones(25), 1000.0)
+
+
+@pytest.mark.parametrize("form", ["stress", "split"])
+def test_explicit_viscous_limit_is_stable_below_and_unstable_above(form):
+    """Forward Euler u <- (I + dt J) u for the viscous operator J of a periodic 16 x 16 lattice
+    (nu = 1 m^2/s): spectral radius 1 at 0.99 times explicit_viscous_limit, > 1.05 at 1.05 times.
+    Measured: the stress form's largest |eigenvalue| is 99% of the continuous bound's (the 16-lattice
+    misses the stiffest k by a little), the split form's 100% (its stiffest mode is the checkerboard)."""
+    side = 16
+    x = square(side) + 0.5 * L0
+    indptr, indices, rij, r = NeighbourSearch(RE, 0.0, np.full(2, side * L0), np.zeros(2)).pairs(x, RE)
+    pairs = mpsph.Pairs(RE, indptr, indices, rij, r, KERNEL.weight(r, RE, 2), KERNEL.derivative(r, RE, 2),
+                        np.zeros(len(x), np.int8))
+    n = len(x)
+    ops = operators(viscous_form=form)
+    J = np.zeros((2 * n, 2 * n))
+    for c in range(2 * n):
+        u = np.zeros((n, 2))
+        u.flat[c] = 1.0
+        J[:, c] = ops.viscous_acceleration(pairs, u, np.ones(n), 1.0).ravel()
+    ev = np.linalg.eigvals(J)
+    limit = ops.explicit_viscous_limit(RE, 1.0)
+    assert np.abs(1 + 0.99 * limit * ev).max() <= 1 + 1e-9
+    assert np.abs(1 + 1.05 * limit * ev).max() > 1.05
