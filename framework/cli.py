@@ -26,7 +26,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .study import load_study
 
     study = load_study(args.study, _registry())
-    result = run_study(study, args.out, quiet=args.quiet)
+    result = run_study(study, args.out, quiet=args.quiet, workers=args.workers, rerun=args.rerun)
     if not args.quiet:
         _print_rows(result.rows)
         print(f"results: {result.out}  (summary.json, summary.csv, report.md, *.png; "
@@ -34,6 +34,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for row in result.failed:
         print(f"FAILED {row['case']}: {row['diagnosis']}", file=sys.stderr)
     return EXIT_CASE_FAILED if result.failed else EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .runner import report_study
+
+    result = report_study(args.study, args.out, registry=_registry())
+    if not args.quiet:
+        _print_rows(result.rows)
+        print(f"report: {result.out / 'report.md'}")
+    return EXIT_CASE_FAILED if result.failed else EXIT_OK
+
+
+def _workers(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, got {text}")
+    return value
 
 
 def _print_rows(rows: list[dict]) -> None:
@@ -105,8 +122,17 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a study: every method at every resolution")
     run.add_argument("study", type=Path, help="the study file (YAML)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output')")
+    run.add_argument("--workers", "-j", type=_workers, default=1,
+                     help="cases run in this many processes at once (default 1)")
+    run.add_argument("--rerun", action="store_true",
+                     help="run every case again, even those stored under their present configuration")
     run.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
     run.set_defaults(func=_cmd_run)
+    rep = sub.add_parser("report", help="rebuild a study's report (report.md, figures, summary) from its stored cases")
+    rep.add_argument("study", type=Path, help="the study file (YAML)")
+    rep.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output')")
+    rep.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
+    rep.set_defaults(func=_cmd_report)
     val = sub.add_parser("validate", help="check a study file against the installed plugins without running it")
     val.add_argument("study", type=Path, help="the study file (YAML)")
     val.set_defaults(func=_cmd_validate)
@@ -132,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("interrupted; finished cases are in the summary", file=sys.stderr)
+        print("interrupted; finished cases are stored: run the study again to resume", file=sys.stderr)
         return 130
 
 

@@ -23,12 +23,13 @@ class _Case:
         rate = steps / max(now - self.start, 1e-9)
         self.owner.progress.update(self.task, completed=t, sim=f"{t:.4g}/{end:.4g} s", rate=f"{rate:.0f} steps/s")
 
-    def done(self, row: dict[str, Any]) -> None:
+    def done(self, row: dict[str, Any], stored: bool = False) -> None:
+        """The case ended (``stored``: its stored result was reused, nothing ran)."""
+        how = f"stored ({row['wall_seconds']:.1f} s when it ran)" if stored else f"{row['wall_seconds']:.1f} s wall"
         if self.task is not None:
-            self.owner.progress.update(self.task, completed=self.end, sim=row["status"],
-                                       rate=f"{row['wall_seconds']:.1f} s wall")
+            self.owner.progress.update(self.task, completed=self.end, sim=row["status"], rate=how)
         elif not self.owner.quiet:
-            self.owner.console.print(f"{self.name}: {row['status']} in {row['wall_seconds']:.1f} s")
+            self.owner.console.print(f"{self.name}: {row['status']}, {how}")
 
 
 class StudyProgress:

@@ -11,6 +11,11 @@ Layout of a study's output folder::
 
 A case that fails keeps its output so far and its diagnosis; the other cases go on. The figures
 need matplotlib (the extra ``plot``); without it they are skipped with one warning.
+
+Every case stores its outcome under a key derived from its full configuration (:mod:`mpsph.store`):
+a rerun skips the cases already done, so an interrupted study resumes where it stopped. Cases run
+one after another, or in ``workers`` processes (the ``spawn`` context: numba's threading layer does
+not survive a fork), each with one numba thread per core it gets.
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ from . import figures as snapshot_figures
 from .components import CaseInfo, Metric, time_tag
 from .output import SnapshotWriter, _atomic, atomic_write_text, write_json, write_summary
 from .registry import Registry, default_registry
+from .store import case_config, case_key as config_key, load_outcome, save_outcome
 from .simulation import Method, Simulation
 from .state import KIND_NAMES, State
 from .study import MethodSpec, Study, load_study
@@ -93,13 +99,31 @@ def _draw_snapshots(study: Study, method_label: str, spacing: float, folder: Pat
     return written, errors
 
 
+def _info(study: Study, method_label: str, spacing: float, registry: Registry, scene=None) -> CaseInfo:
+    scene = scene if scene is not None else study.scene.create(registry).build(spacing)
+    return CaseInfo(method_label, spacing, scene, study.fluid.density, study.time.end, study.base_dir,
+                    study.fluid.rheology.create(registry))
+
+
+def stored_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry) -> CaseOutcome | None:
+    """The stored outcome of a case whose configuration has not changed, or None."""
+    key = config_key(case_config(study, method_label, spacing, registry))
+    found = load_outcome(out / case_key(method_label, spacing), key)
+    if found is None:
+        return None
+    row, series, records = found
+    return CaseOutcome(row, series, _info(study, method_label, spacing, registry), records)
+
+
 def run_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry,
              progress: Callable[[float, float, int], None] | None = None, figures: bool = True) -> CaseOutcome:
     """Run one method at one spacing l0 (m) and write its outputs under ``out``; ``figures=False``
-    skips the snapshot pictures the study asks for."""
+    skips the snapshot pictures the study asks for. The outcome is stored last (:mod:`mpsph.store`)."""
     spec = study.methods[method_label]
     folder = out / case_key(method_label, spacing)
     folder.mkdir(parents=True, exist_ok=True)
+    key = config_key(case_config(study, method_label, spacing, registry))
+    (folder / "outcome.json").unlink(missing_ok=True)  # an old outcome must not outlive a rerun
     scene = study.scene.create(registry).build(spacing)
     method = build_method(spec, registry)
     rheology = study.fluid.rheology.create(registry)
@@ -130,7 +154,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     result = sim.run(progress)
     series = {k: np.asarray(v) for k, v in result.series.items()}
     atomic_write_text(folder / "series.csv", _series_csv(result.series))
-    info = CaseInfo(method_label, spacing, scene, study.fluid.density, study.time.end, study.base_dir, rheology)
+    info = _info(study, method_label, spacing, registry, scene)
     values: dict[str, Any] = {}
     for m, rec in zip(metrics, records):
         try:
@@ -154,7 +178,9 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
                 meta["figure_errors"] = errors
         else:
             warnings.warn(MISSING_MATPLOTLIB, RuntimeWarning, stacklevel=2)
+    meta["key"] = key
     write_json(folder / "case.json", meta)
+    save_outcome(folder, key, row, series, records)
     return CaseOutcome(row, series, info, records)
 
 
@@ -173,8 +199,12 @@ class StudyResult:
 
 
 def run_study(study: Study | str | Path, out: str | Path | None = None, *, registry: Registry | None = None,
-              quiet: bool = False) -> StudyResult:
-    """Run every method of a study at every resolution (coarse to fine) and write the report."""
+              quiet: bool = False, workers: int = 1, rerun: bool = False) -> StudyResult:
+    """Run every method of a study at every resolution (coarse to fine) and write the report.
+
+    Cases stored under their current configuration are not run again unless ``rerun``; the others
+    run one after another (``workers = 1``) or in that many processes.
+    """
     registry = registry or default_registry()
     if not isinstance(study, Study):
         study = load_study(study, registry)
@@ -182,24 +212,70 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
     out.mkdir(parents=True, exist_ok=True)
     spacings = sorted(study.resolutions, reverse=True)
     jobs = [(m, s) for m in study.methods for s in spacings]
-    outcomes: list[CaseOutcome] = []
+    done: dict[tuple[str, float], CaseOutcome] = {}
+    if not rerun:
+        for job in jobs:
+            stored = stored_case(study, *job, out, registry)
+            if stored is not None:
+                done[job] = stored
+    todo = [job for job in jobs if job not in done]
     from .progress import StudyProgress
 
     plotting = snapshot_figures.available()
     if not plotting:
         warnings.warn(MISSING_MATPLOTLIB, RuntimeWarning, stacklevel=2)
+
+    def finished(job, outcome):
+        done[job] = outcome
+        write_summary(out, [done[j].row for j in jobs if j in done])
+
     with StudyProgress(len(jobs), quiet=quiet) as bar:
-        for method_label, spacing in jobs:
-            task = bar.case(case_key(method_label, spacing), study.time.end)
-            outcomes.append(run_case(study, method_label, spacing, out, registry, task.update, figures=plotting))
-            task.done(outcomes[-1].row)
-            write_summary(out, [o.row for o in outcomes])
+        for job in jobs:
+            if job in done:
+                bar.case(case_key(*job), study.time.end).done(done[job].row, stored=True)
+        if workers > 1 and len(todo) > 1:
+            from .workers import run_parallel
+
+            run_parallel(study, todo, out, workers, bar, plotting, lambda job, o: finished(job, o), registry)
+        else:
+            for job in todo:
+                task = bar.case(case_key(*job), study.time.end)
+                finished(job, run_case(study, *job, out, registry, task.update, figures=plotting))
+                task.done(done[job].row)
+    write_summary(out, [done[j].row for j in jobs])
+    return write_report(study, [done[j] for j in jobs], out, registry, plotting)
+
+
+def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry: Registry,
+                 plotting: bool = True) -> StudyResult:
+    """comparison.json, the metric figures and report.md from the outcomes of a study's cases."""
     rows = [o.row for o in outcomes]
     comparison = _compare(study, registry, outcomes)
     write_json(out / "comparison.json", comparison)
     figures = _plot(study, registry, outcomes, out) if plotting else []
     atomic_write_text(out / "report.md", _report(study, rows, comparison, figures, out))
     return StudyResult(rows, comparison, out, figures)
+
+
+def report_study(study: Study | str | Path, out: str | Path | None = None, *,
+                 registry: Registry | None = None) -> StudyResult:
+    """Rebuild a study's report from its stored cases (none is run); a case not stored is an error."""
+    registry = registry or default_registry()
+    if not isinstance(study, Study):
+        study = load_study(study, registry)
+    out = Path(out).resolve() if out is not None else study.output
+    outcomes, missing = [], []
+    for m in study.methods:
+        for s in sorted(study.resolutions, reverse=True):
+            stored = stored_case(study, m, s, out, registry)
+            (outcomes.append(stored) if stored is not None else missing.append(case_key(m, s)))
+    if missing:
+        from .errors import MpsphError
+
+        raise MpsphError(f"{out}: no stored result for {', '.join(missing)} under the study's present configuration "
+                         f"(run it: mpsph run {study.path})")
+    write_summary(out, [o.row for o in outcomes])
+    return write_report(study, outcomes, out, registry, snapshot_figures.available())
 
 
 def _compare(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> dict[str, Any]:

@@ -23,7 +23,7 @@ def tiny_dam_break(registry, tmp_path, **changes):
     data.update(resolutions=[0.0057], time={"end": 0.01, "dt": 2.5e-3, "samples": 0.005, "snapshots": [0.01]},
                 metrics=[{"name": "front_position", "report_times": [0.0037, 0.5]},
                          {"name": "surface_profile", "times": [0.0037, 0.01]}])
-    data["methods"]["copy"] = dict(data["methods"]["classic_mps"])
+    data["methods"] = {"classic_mps": data["methods"]["classic_mps"], "copy": dict(data["methods"]["classic_mps"])}
     data.update(changes)
     return parse_study(data, file="tiny.yaml", base_dir=tmp_path, registry=registry)
 

@@ -1,0 +1,120 @@
+"""Stored case results: a key derived from a case's full configuration, and atomic save and load.
+
+A case (one method at one spacing of a study) is identified by the SHA-256 of everything that can
+change its result: the scene, the fluid, the method, the spacing, the time control, the metrics
+and figures asked for, and the source code of mpsph and of every plugin module the case uses.
+A finished (or failed) case writes ``outcome.json`` (its summary row, metric series and recorded
+arrays) atomically, last, into its folder; a rerun of the study finds it under the same key and
+skips the case. A case interrupted before that write has no outcome and runs again from the start.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import inspect
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .output import atomic_write_text
+
+OUTCOME = "outcome.json"
+_source_hashes: dict[str, str] = {}
+
+
+def _module_hash(name: str) -> str:
+    """SHA-256 of a module's source file (empty for a module without one)."""
+    if name not in _source_hashes:
+        module = sys.modules.get(name)
+        try:
+            path = inspect.getsourcefile(module) if module is not None else None
+            data = Path(path).read_bytes() if path else b""
+        except (OSError, TypeError):
+            data = b""
+        _source_hashes[name] = hashlib.sha256(data).hexdigest()
+    return _source_hashes[name]
+
+
+def _core_hash() -> str:
+    import mpsph
+
+    pkg = Path(mpsph.__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(pkg.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _spec(spec) -> dict[str, Any] | None:
+    """A ComponentSpec as plain data: kind, name and every validated parameter (defaults included)."""
+    if spec is None:
+        return None
+    return {"kind": spec.kind, "name": spec.name, "params": spec.params.model_dump(mode="json")}
+
+
+def case_config(study, method_label: str, spacing: float, registry) -> dict[str, Any]:
+    """Everything a case's result depends on, as plain data from the validated study (the key is its
+    hash): parameters left at their defaults count, so a changed default changes the key."""
+    spec = study.methods[method_label]
+    used = [study.scene, study.fluid.rheology, spec.kernel, spec.operators, spec.pressure, *study.metrics]
+    if spec.free_surface is not None:
+        used.append(spec.free_surface)
+    modules = sorted({registry.get(c.kind, c.name).__module__ for c in used})
+    method = {k: _spec(getattr(spec, k)) for k in ("kernel", "operators", "free_surface", "pressure")}
+    method |= {"radii": dict(spec.radii), "viscous_step": spec.viscous_step, "wall_velocity": spec.wall_velocity}
+    return {"scene": _spec(study.scene), "fluid": {"density": study.fluid.density, "rheology": _spec(study.fluid.rheology)},
+            "method": method, "spacing": float(spacing), "time": dataclasses.asdict(study.time),
+            "metrics": [_spec(m) for m in study.metrics], "figures": list(study.figures),
+            "core": _core_hash(), "plugins": {m: _module_hash(m) for m in modules}}
+
+
+def case_key(config: dict[str, Any]) -> str:
+    """The SHA-256 of a case configuration (canonical JSON)."""
+    text = json.dumps(config, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return {"__array__": value.tolist(), "dtype": str(value.dtype)}
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _restore(value: Any) -> Any:
+    if isinstance(value, dict):
+        if "__array__" in value:
+            return np.asarray(value["__array__"], dtype=value["dtype"])
+        return {k: _restore(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_restore(v) for v in value]
+    return value
+
+
+def save_outcome(folder: Path, key: str, row: dict, series: dict, records: list[dict[float, dict]]) -> Path:
+    """Write a case's outcome (row, series, records by metric and time) atomically under its key."""
+    data = {"key": key, "row": _plain(row), "series": _plain(series),
+            "records": [[[t, _plain(arrays)] for t, arrays in sorted(rec.items())] for rec in records]}
+    return atomic_write_text(Path(folder) / OUTCOME, json.dumps(data, allow_nan=True))
+
+
+def load_outcome(folder: Path, key: str) -> tuple[dict, dict, list[dict[float, dict]]] | None:
+    """(row, series, records) stored under ``key`` in ``folder``, or None if absent, unreadable or stale."""
+    path = Path(folder) / OUTCOME
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("key") != key:
+        return None
+    series = {k: np.asarray(v, dtype=float) for k, v in _restore(data["series"]).items()}
+    records = [{float(t): _restore(arrays) for t, arrays in rec} for rec in data["records"]]
+    return _restore(data["row"]), series, records

@@ -1,0 +1,87 @@
+"""The cases of a study in parallel processes, with their progress shown in the parent.
+
+Processes start with the ``spawn`` context: after a numba ``parallel=True`` call a forked child
+crashes in the threading layer. Each worker gets the validated study (pickled), creates its
+components from the installed plugins (so ``MPSPH_BLOCK_PLUGINS`` applies to it too), runs its case through :func:`mpsph.runner.run_case`
+(which stores the outcome in the case folder) and returns the outcome; numba gets
+``cores // workers`` threads in each (one when the workers fill the cores). Progress messages go
+through a manager queue and are drawn by a thread of the parent.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import queue
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable
+
+_progress_queue: Any = None
+
+
+def _initialise(threads: int, progress_queue: Any) -> None:
+    global _progress_queue
+    os.environ["MPSPH_THREADS"] = str(threads)
+    _progress_queue = progress_queue
+
+
+def _run_job(study, method: str, spacing: float, out: str, figures: bool):
+    from .registry import default_registry
+    from .runner import case_key, run_case
+
+    registry = default_registry()
+    name, last = case_key(method, spacing), [0.0]
+
+    def progress(t: float, end: float, steps: int) -> None:
+        now = time.perf_counter()
+        if _progress_queue is not None and now - last[0] > 0.5:
+            last[0] = now
+            _progress_queue.put((name, t, end, steps))
+
+    outcome = run_case(study, method, spacing, Path(out), registry, progress, figures=figures)
+    return outcome.row, outcome.series, outcome.records
+
+
+def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, bar, figures: bool,
+                 finished: Callable[[tuple[str, float], Any], None], registry) -> None:
+    """Run ``jobs`` (method, spacing) in ``workers`` processes; ``finished(job, outcome)`` as each ends."""
+    from .runner import CaseOutcome, _info, case_key
+
+    workers = max(1, min(workers, len(jobs)))
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager:
+        messages = manager.Queue()
+        tasks = {case_key(*job): bar.case(case_key(*job), study.time.end) for job in jobs}
+        stop = threading.Event()
+
+        def draw() -> None:
+            while not stop.is_set():
+                try:
+                    name, t, end, steps = messages.get(timeout=0.2)
+                except queue.Empty:
+                    continue
+                except (EOFError, OSError):
+                    return
+                tasks[name].update(t, end, steps)
+
+        drawer = threading.Thread(target=draw, daemon=True)
+        drawer.start()
+        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_initialise, initargs=(threads, messages))
+        try:
+            futures = {pool.submit(_run_job, study, m, s, str(out), figures): (m, s) for m, s in jobs}
+            for future in as_completed(futures):
+                job = futures[future]
+                row, series, records = future.result()
+                outcome = CaseOutcome(row, series, _info(study, *job, registry), records)
+                finished(job, outcome)
+                tasks[case_key(*job)].done(row)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+            stop.set()
+            drawer.join(timeout=1.0)
