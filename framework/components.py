@@ -236,6 +236,9 @@ class Metric(Component, ABC):
     """
 
     kind = "metric"
+    #: the summary keys of :meth:`evaluate` that are errors against a reference (dimensionless; a
+    #: signed one counts by its magnitude): the report draws each against the run time
+    errors: ClassVar[tuple[str, ...]] = ()
 
     @abstractmethod
     def sample(self, state: State, scene: SceneData) -> dict[str, float]: ...

@@ -253,8 +253,26 @@ def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry:
     comparison = _compare(study, registry, outcomes)
     write_json(out / "comparison.json", comparison)
     figures = _plot(study, registry, outcomes, out) if plotting else []
-    atomic_write_text(out / "report.md", _report(study, rows, comparison, figures, out))
-    return StudyResult(rows, comparison, out, figures)
+    tradeoffs = _tradeoffs(study, registry, rows, out, plotting)
+    atomic_write_text(out / "report.md", _report(study, rows, comparison, figures, out, tradeoffs))
+    return StudyResult(rows, comparison, out, figures + [t["figure"] for t in tradeoffs if t["figure"]])
+
+
+def _tradeoffs(study: Study, registry: Registry, rows: list[dict], out: Path, plotting: bool) -> list[dict]:
+    """Per error key of the study's metrics: the cases' (time, error) points, the Pareto front and its figure."""
+    from .pareto import error_points, error_time_figure
+
+    result = []
+    for spec in study.metrics:
+        for key in registry.get("metric", spec.name).errors:
+            points = error_points(rows, key)
+            if not points:
+                continue
+            figure = None
+            if plotting and min(p["error"] for p in points) > 0.0:
+                figure = _atomic(out / f"error_vs_time_{key}.png", lambda tmp: error_time_figure(rows, key, tmp))
+            result.append({"key": key, "points": points, "figure": figure})
+    return result
 
 
 def report_study(study: Study | str | Path, out: str | Path | None = None, *,
@@ -309,7 +327,8 @@ def _fmt(v: Any) -> str:
     return "" if v is None else str(v)
 
 
-def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path], out: Path) -> str:
+def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path], out: Path,
+            tradeoffs: list[dict] = ()) -> str:
     scalar_keys = [k for k in rows[0] if k not in ("case", "diagnosis") and all(
         isinstance(r.get(k), (int, float, str, type(None))) for r in rows)] if rows else []
     lines = [f"# {study.name}", "", study.description or "", "",
@@ -324,6 +343,14 @@ def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path
         for method, values in comparison.items():
             for k, v in values.items():
                 lines.append(f"- {method}: `{k}` = {v if not isinstance(v, float) else f'{v:.4g}'}")
+    for t in tradeoffs:
+        lines += ["", f"## Error against run time: `{t['key']}`", "",
+                  "Cases on the Pareto front (no other case is both faster and more accurate), fastest first:", "",
+                  "| method | l0 [m] | wall time [s] | error |", "|---|---|---|---|"]
+        front = sorted((p for p in t["points"] if p["pareto"]), key=lambda p: p["wall_seconds"])
+        lines += [f"| {p['method']} | {p['spacing']:.4g} | {p['wall_seconds']:.4g} | {p['error']:.4g} |" for p in front]
+        if t["figure"] is not None:
+            lines += ["", f"![error against run time]({Path(t['figure']).relative_to(out)})"]
     for fig in figures:
         lines += ["", f"![{fig.stem}]({fig.relative_to(out)})"]
     return "\n".join(lines) + "\n"

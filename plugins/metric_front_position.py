@@ -41,6 +41,7 @@ class FrontPosition(mpsph.Metric):
     """Surge-front position z (m), and Z = z/L against T = t sqrt(2g/L) compared with data."""
 
     name = "front_position"
+    errors = ("front_error_rms", "front_shifted_error_max")
 
     class Params(mpsph.Params):
         reference: str | None = mpsph.param(None, unit="1", description="CSV of the data, relative to the study file: "

@@ -40,6 +40,7 @@ class Runout(mpsph.Metric):
     """Final front of a yield-stress collapse, its stopping time, and the Coussot et al. 1996 runout."""
 
     name = "runout"
+    errors = ("runout_error",)
 
     class Params(mpsph.Params):
         yield_stress: float | None = mpsph.param(None, unit="Pa", gt=0, description="tau_B of the deposit law "

@@ -46,6 +46,7 @@ class VelocityProfile(mpsph.Metric):
     """u_x(y) across a channel and its error against the analytical Poiseuille or Couette profile."""
 
     name = "velocity_profile"
+    errors = ("profile_error_rms",)
 
     class Params(mpsph.Params):
         flow: str = mpsph.param("poiseuille", unit="1", pattern="^(poiseuille|couette)$",

@@ -41,6 +41,8 @@ def test_front_position_coarse(registry, tmp_path):
         _check(row)
     row = result.rows[0]
     assert (tmp_path / "front_position.png").stat().st_size > 10_000  # the figure was drawn
+    assert (tmp_path / "error_vs_time_front_shifted_error_max.png").stat().st_size > 10_000
+    assert "## Error against run time: `front_shifted_error_max`" in (tmp_path / "report.md").read_text()
     case = json.loads((tmp_path / row["case"] / "case.json").read_text())
     assert "strain_rate" not in case["stages"]  # a Newtonian fluid needs no strain rate
 
