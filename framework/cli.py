@@ -26,7 +26,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .study import load_study
 
     study = load_study(args.study, _registry())
-    result = run_study(study, args.out, quiet=args.quiet, workers=args.workers, rerun=args.rerun)
+    result = run_study(study, args.out, quiet=args.quiet, workers=args.workers, rerun=args.rerun,
+                       scheduler=args.scheduler)
     if not args.quiet:
         _print_rows(result.rows)
         print(f"results: {result.out}  (summary.json, summary.csv, report.md, *.png; "
@@ -124,6 +125,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output')")
     run.add_argument("--workers", "-j", type=_workers, default=1,
                      help="cases run in this many processes at once (default 1)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run the cases on dask.distributed: 'local' (a LocalCluster of --workers processes) "
+                          "or a scheduler address such as tcp://host:8786")
     run.add_argument("--rerun", action="store_true",
                      help="run every case again, even those stored under their present configuration")
     run.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")

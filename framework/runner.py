@@ -199,11 +199,13 @@ class StudyResult:
 
 
 def run_study(study: Study | str | Path, out: str | Path | None = None, *, registry: Registry | None = None,
-              quiet: bool = False, workers: int = 1, rerun: bool = False) -> StudyResult:
+              quiet: bool = False, workers: int = 1, rerun: bool = False,
+              scheduler: str | None = None) -> StudyResult:
     """Run every method of a study at every resolution (coarse to fine) and write the report.
 
     Cases stored under their current configuration are not run again unless ``rerun``; the others
-    run one after another (``workers = 1``) or in that many processes.
+    run one after another (``workers = 1``), in that many processes, or on dask.distributed with
+    ``scheduler`` ("local" for a LocalCluster of ``workers`` processes, or a scheduler address).
     """
     registry = registry or default_registry()
     if not isinstance(study, Study):
@@ -233,7 +235,11 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
         for job in jobs:
             if job in done:
                 bar.case(case_key(*job), study.time.end).done(done[job].row, stored=True)
-        if workers > 1 and len(todo) > 1:
+        if scheduler is not None and todo:
+            from .workers import run_on_dask
+
+            run_on_dask(study, todo, out, scheduler, workers, bar, plotting, lambda job, o: finished(job, o), registry)
+        elif workers > 1 and len(todo) > 1:
             from .workers import run_parallel
 
             run_parallel(study, todo, out, workers, bar, plotting, lambda job, o: finished(job, o), registry)

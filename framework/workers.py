@@ -85,3 +85,39 @@ def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, 
             pool.shutdown(wait=True)
             stop.set()
             drawer.join(timeout=1.0)
+
+
+def run_on_dask(study, jobs: list[tuple[str, float]], out: Path, scheduler: str, workers: int, bar, figures: bool,
+                finished: Callable[[tuple[str, float], Any], None], registry) -> None:
+    """Run ``jobs`` on dask.distributed: a LocalCluster of ``workers`` processes (one thread each) when
+    ``scheduler`` is "local", else the cluster at that address (``tcp://host:8786``). The workers
+    need mpsph and the study's plugins installed and ``out`` on a file system they share with this
+    process (each writes its case folder there); the outcomes come back through dask."""
+    try:
+        from distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError:  # pragma: no cover - depends on the installation
+        from .errors import MpsphError
+
+        raise MpsphError("a dask scheduler needs dask.distributed: pip install 'mpsph[cluster]'") from None
+    from .runner import CaseOutcome, _info, case_key
+
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=max(1, min(workers, len(jobs))), threads_per_worker=1, processes=True,
+                               dashboard_address=None, env={"MPSPH_THREADS": "1"})
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    tasks = {case_key(*job): bar.case(case_key(*job), study.time.end) for job in jobs}
+    try:
+        futures = {client.submit(_run_job, study, m, s, str(out), figures, pure=False, key=f"mpsph-{case_key(m, s)}"):
+                   (m, s) for m, s in jobs}
+        for future in dask_completed(list(futures)):
+            job = futures[future]
+            row, series, records = future.result()
+            finished(job, CaseOutcome(row, series, _info(study, *job, registry), records))
+            tasks[case_key(*job)].done(row)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -93,3 +93,10 @@ def test_report_rebuilds_from_stored_cases(registry, tmp_path):
     (tmp_path / "report.md").unlink()
     result = report_study(study, tmp_path)
     assert (tmp_path / "report.md").is_file() and len(result.rows) == 4
+
+
+def test_a_dask_local_cluster_gives_the_same_summary(registry, tmp_path):
+    study = small_study(registry)
+    serial = run_study(study, tmp_path / "serial", quiet=True)
+    cluster = run_study(study, tmp_path / "dask", quiet=True, workers=2, scheduler="local")
+    assert numbers(cluster.rows) == numbers(serial.rows)
