@@ -255,6 +255,12 @@ class Metric(Component, ABC):
     def evaluate(self, series: dict[str, np.ndarray], case: CaseInfo) -> dict[str, Any]:
         return {}
 
+    def against_run(self, series: dict[str, np.ndarray], case: CaseInfo, reference: dict[str, np.ndarray],
+                    reference_case: CaseInfo) -> dict[str, Any]:
+        """Errors of one case against the study's reference run (its series and info), for a metric
+        without reference data of its own: the keys of :attr:`errors` it can give. None by default."""
+        return {}
+
     def compare(self, cases: list[dict[str, Any]]) -> dict[str, Any]:
         """Cross-resolution numbers for one method; ``cases`` sorted coarse to fine, each with
         'spacing', 'series' (arrays by name) and 'info' (:class:`CaseInfo`)."""

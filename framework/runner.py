@@ -212,8 +212,7 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
         study = load_study(study, registry)
     out = Path(out).resolve() if out is not None else study.output
     out.mkdir(parents=True, exist_ok=True)
-    spacings = sorted(study.resolutions, reverse=True)
-    jobs = [(m, s) for m in study.methods for s in spacings]
+    jobs = study_jobs(study)
     done: dict[tuple[str, float], CaseOutcome] = {}
     if not rerun:
         for job in jobs:
@@ -248,8 +247,41 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
                 task = bar.case(case_key(*job), study.time.end)
                 finished(job, run_case(study, *job, out, registry, task.update, figures=plotting))
                 task.done(done[job].row)
-    write_summary(out, [done[j].row for j in jobs])
-    return write_report(study, [done[j] for j in jobs], out, registry, plotting)
+    outcomes = against_reference(study, registry, [done[j] for j in jobs])
+    write_summary(out, [o.row for o in outcomes])
+    return write_report(study, outcomes, out, registry, plotting)
+
+
+def study_jobs(study: Study) -> list[tuple[str, float]]:
+    """The (method, spacing) of every case: each method at each resolution, coarse to fine, and the
+    reference run last if the study has one (and it is not among them already)."""
+    jobs = [(m, s) for m in study.methods for s in sorted(study.resolutions, reverse=True)]
+    if study.reference_run is not None and tuple(study.reference_run) not in jobs:
+        jobs.append(tuple(study.reference_run))
+    return jobs
+
+
+def against_reference(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> list[CaseOutcome]:
+    """With a reference run: every other case's errors against it from the metrics without data of their
+    own (:meth:`mpsph.Metric.against_run`), and the rows flagged (``reference``: the run measured against;
+    the reference's own row has ``reference_run`` True). Returns new outcomes; stored ones are unchanged."""
+    if study.reference_run is None:
+        return outcomes
+    ref_key = case_key(*study.reference_run)
+    ref = next((o for o in outcomes if o.row["case"] == ref_key), None)
+    result = []
+    for o in outcomes:
+        row = dict(o.row)
+        if o is ref:
+            row["reference_run"] = True
+        elif ref is not None and ref.row["status"] == "finished" and o.row["status"] == "finished":
+            for index, spec in enumerate(study.metrics):
+                values = spec.create(registry).against_run(o.series, o.info_for(index), ref.series, ref.info_for(index))
+                if values:
+                    row.update(values)
+                    row[f"{spec.name}_reference"] = f"run {ref_key}"
+        result.append(dataclasses.replace(o, row=row))
+    return result
 
 
 def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry: Registry,
@@ -289,15 +321,15 @@ def report_study(study: Study | str | Path, out: str | Path | None = None, *,
         study = load_study(study, registry)
     out = Path(out).resolve() if out is not None else study.output
     outcomes, missing = [], []
-    for m in study.methods:
-        for s in sorted(study.resolutions, reverse=True):
-            stored = stored_case(study, m, s, out, registry)
-            (outcomes.append(stored) if stored is not None else missing.append(case_key(m, s)))
+    for m, s in study_jobs(study):
+        stored = stored_case(study, m, s, out, registry)
+        (outcomes.append(stored) if stored is not None else missing.append(case_key(m, s)))
     if missing:
         from .errors import MpsphError
 
         raise MpsphError(f"{out}: no stored result for {', '.join(missing)} under the study's present configuration "
                          f"(run it: mpsph run {study.path})")
+    outcomes = against_reference(study, registry, outcomes)
     write_summary(out, [o.row for o in outcomes])
     return write_report(study, outcomes, out, registry, snapshot_figures.available())
 
@@ -350,8 +382,12 @@ def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path
             for k, v in values.items():
                 lines.append(f"- {method}: `{k}` = {v if not isinstance(v, float) else f'{v:.4g}'}")
     for t in tradeoffs:
-        lines += ["", f"## Error against run time: `{t['key']}`", "",
-                  "Cases on the Pareto front (no other case is both faster and more accurate), fastest first:", "",
+        refs = sorted({r[k] for r in rows for k in r if k.endswith("_reference") and isinstance(r[k], str)})
+        lines += ["", f"## Error against run time: `{t['key']}`", ""]
+        if refs:
+            lines += [f"Reference: the {', '.join(refs)} of this study (no reference data exist for these errors; "
+                      "the reference run is itself left out).", ""]
+        lines += ["Cases on the Pareto front (no other case is both faster and more accurate), fastest first:", "",
                   "| method | l0 [m] | wall time [s] | error |", "|---|---|---|---|"]
         front = sorted((p for p in t["points"] if p["pareto"]), key=lambda p: p["wall_seconds"])
         lines += [f"| {p['method']} | {p['spacing']:.4g} | {p['wall_seconds']:.4g} | {p['error']:.4g} |" for p in front]

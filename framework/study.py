@@ -104,6 +104,8 @@ class Study:
     raw: dict
     figures: tuple[str, ...] = ()
     """fields (keys of :data:`mpsph.figures.FIELDS`) drawn as a PNG for every snapshot"""
+    reference_run: tuple[str, float] | None = None
+    """(method label, spacing in m) of the reference run, if the study has one"""
 
 
 # --- problems -------------------------------------------------------------------------------
@@ -340,6 +342,14 @@ class Figures(_Strict):
         "written as <method>/l0=<l0>/<field>_<t>s.png")
 
 
+class ReferenceRun(_Strict):
+    """The ``reference_run`` section: one more case, finer than the study's, that the metrics without
+    reference data measure every other case against (flagged as such in the summary and report)."""
+
+    method: str = param(..., unit="1", description="label of the method (one of the study's) the reference runs")
+    spacing: float = param(..., unit="m", gt=0, description="its initial particle spacing l0")
+
+
 def _study_model(registry: Registry) -> type[BaseModel]:
     """The pydantic model of a study file with the components of ``registry``."""
     def component(kind: str, optional: bool = False) -> Any:
@@ -379,6 +389,16 @@ def _study_model(registry: Registry) -> type[BaseModel]:
         time: Time = Field(description="time control")
         metrics: list[component("metric")] = Field(default_factory=list, description="quantities to sample")
         figures: Figures | None = Field(None, description="pictures of the particles at every snapshot")
+        reference_run: ReferenceRun | None = Field(
+            None, description="a finer run of one method as the reference where no data exist")
+
+        @model_validator(mode="after")
+        def _reference_method(self) -> "StudyFile":
+            ref = self.reference_run
+            if ref is not None and ref.method not in self.methods:
+                raise _fail([(("reference_run", "method"),
+                              f"unknown method '{ref.method}'; {nearest(ref.method, list(self.methods))}")])
+            return self
 
         @field_validator("resolutions")
         @classmethod
@@ -440,7 +460,8 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
                  output=Path(os.path.normpath(base_dir / (m.output or f"results/{m.name}"))), scene=m.scene,
                  fluid=FluidSpec(m.fluid.density, m.fluid.rheology), methods=methods,
                  resolutions=tuple(m.resolutions), time=time, metrics=tuple(m.metrics), raw=data,
-                 figures=tuple(dict.fromkeys(m.figures.fields)) if m.figures else ())
+                 figures=tuple(dict.fromkeys(m.figures.fields)) if m.figures else (),
+                 reference_run=(m.reference_run.method, m.reference_run.spacing) if m.reference_run else None)
 
 
 def study_schema(registry: Registry) -> dict:

@@ -79,6 +79,22 @@ class FrontPosition(mpsph.Metric):
     def sample_arrays(self, state, scene):
         return {"front": np.array(self.sample(state, scene)["front"])}
 
+    def against_run(self, series, case, reference, reference_case):
+        """Without data: the front against the reference run's at their common sample times t <= the
+        end of both, relative to the reference's travel d_ref(t) = z_ref(t) - z_ref(0):
+        front_error_rms = ||z - z_ref||_2 / ||d_ref||_2 and front_error_max = max|z - z_ref| / max|d_ref|."""
+        if self.params.reference is not None:
+            return {}
+        t, z = np.asarray(series["t"]), np.asarray(series["front"])
+        tr, zr = np.asarray(reference["t"]), np.asarray(reference["front"])
+        common, i, j = np.intersect1d(np.round(t, 9), np.round(tr, 9), return_indices=True)
+        travel = zr[j] - zr[0]
+        if common.size < 2 or not np.any(travel != 0):
+            return {}
+        diff = z[i] - zr[j]
+        return {"front_error_rms": float(np.linalg.norm(diff) / np.linalg.norm(travel)),
+                "front_error_max": float(np.max(np.abs(diff)) / np.max(np.abs(travel)))}
+
     def _scales(self, scene):
         L = scene.lengths[self.params.length]
         return L, np.sqrt(2.0 * np.linalg.norm(scene.gravity) / L)
