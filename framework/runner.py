@@ -105,10 +105,12 @@ def _info(study: Study, method_label: str, spacing: float, registry: Registry, s
                     study.fluid.rheology.create(registry))
 
 
-def stored_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry) -> CaseOutcome | None:
-    """The stored outcome of a case whose configuration has not changed, or None."""
-    key = config_key(case_config(study, method_label, spacing, registry))
-    found = load_outcome(out / case_key(method_label, spacing), key)
+def stored_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry,
+                any_code: bool = False) -> CaseOutcome | None:
+    """The stored outcome of a case whose configuration has not changed, or None (``any_code``: whatever
+    version of the code computed it)."""
+    config = case_config(study, method_label, spacing, registry)
+    found = load_outcome(out / case_key(method_label, spacing), config, any_code)
     if found is None:
         return None
     row, series, records = found
@@ -122,7 +124,8 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     spec = study.methods[method_label]
     folder = out / case_key(method_label, spacing)
     folder.mkdir(parents=True, exist_ok=True)
-    key = config_key(case_config(study, method_label, spacing, registry))
+    config = case_config(study, method_label, spacing, registry)
+    key = config_key(config)
     (folder / "outcome.json").unlink(missing_ok=True)  # an old outcome must not outlive a rerun
     scene = study.scene.create(registry).build(spacing)
     method = build_method(spec, registry)
@@ -180,7 +183,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
             warnings.warn(MISSING_MATPLOTLIB, RuntimeWarning, stacklevel=2)
     meta["key"] = key
     write_json(folder / "case.json", meta)
-    save_outcome(folder, key, row, series, records)
+    save_outcome(folder, config, row, series, records)
     return CaseOutcome(row, series, info, records)
 
 
@@ -315,14 +318,15 @@ def _tradeoffs(study: Study, registry: Registry, rows: list[dict], out: Path, pl
 
 def report_study(study: Study | str | Path, out: str | Path | None = None, *,
                  registry: Registry | None = None) -> StudyResult:
-    """Rebuild a study's report from its stored cases (none is run); a case not stored is an error."""
+    """Rebuild a study's report from its stored cases (none is run), whichever version of the code
+    computed them; a case not stored with the study's present settings is an error."""
     registry = registry or default_registry()
     if not isinstance(study, Study):
         study = load_study(study, registry)
     out = Path(out).resolve() if out is not None else study.output
     outcomes, missing = [], []
     for m, s in study_jobs(study):
-        stored = stored_case(study, m, s, out, registry)
+        stored = stored_case(study, m, s, out, registry, any_code=True)
         (outcomes.append(stored) if stored is not None else missing.append(case_key(m, s)))
     if missing:
         from .errors import MpsphError

@@ -99,21 +99,31 @@ def _restore(value: Any) -> Any:
     return value
 
 
-def save_outcome(folder: Path, key: str, row: dict, series: dict, records: list[dict[float, dict]]) -> Path:
-    """Write a case's outcome (row, series, records by metric and time) atomically under its key."""
-    data = {"key": key, "row": _plain(row), "series": _plain(series),
+def settings_key(config: dict[str, Any]) -> str:
+    """The key of a configuration without the source hashes: the same case settings under any code."""
+    return case_key({k: v for k, v in config.items() if k not in ("core", "plugins")})
+
+
+def save_outcome(folder: Path, config: dict[str, Any], row: dict, series: dict,
+                 records: list[dict[float, dict]]) -> Path:
+    """Write a case's outcome (row, series, records by metric and time) atomically under its keys."""
+    data = {"key": case_key(config), "settings": settings_key(config), "row": _plain(row), "series": _plain(series),
             "records": [[[t, _plain(arrays)] for t, arrays in sorted(rec.items())] for rec in records]}
     return atomic_write_text(Path(folder) / OUTCOME, json.dumps(data, allow_nan=True))
 
 
-def load_outcome(folder: Path, key: str) -> tuple[dict, dict, list[dict[float, dict]]] | None:
-    """(row, series, records) stored under ``key`` in ``folder``, or None if absent, unreadable or stale."""
+def load_outcome(folder: Path, config: dict[str, Any], any_code: bool = False
+                 ) -> tuple[dict, dict, list[dict[float, dict]]] | None:
+    """(row, series, records) stored in ``folder`` for ``config``, or None if absent, unreadable or stale;
+    ``any_code`` accepts an outcome of the same settings computed by another version of the code."""
     path = Path(folder) / OUTCOME
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    if not isinstance(data, dict) or data.get("key") != key:
+    if not isinstance(data, dict):
+        return None
+    if data.get("key") != case_key(config) and not (any_code and data.get("settings") == settings_key(config)):
         return None
     series = {k: np.asarray(v, dtype=float) for k, v in _restore(data["series"]).items()}
     records = [{float(t): _restore(arrays) for t, arrays in rec} for rec in data["records"]]

@@ -100,3 +100,13 @@ def test_a_dask_local_cluster_gives_the_same_summary(registry, tmp_path):
     serial = run_study(study, tmp_path / "serial", quiet=True)
     cluster = run_study(study, tmp_path / "dask", quiet=True, workers=2, scheduler="local")
     assert numbers(cluster.rows) == numbers(serial.rows)
+
+
+def test_report_accepts_cases_of_another_code_version_and_run_does_not(registry, tmp_path, monkeypatch):
+    import mpsph.store as store
+
+    study = small_study(registry)
+    run_study(study, tmp_path, quiet=True)
+    monkeypatch.setattr(store, "_core_hash", lambda: "another version of the code")
+    assert runner.stored_case(study, "isph", 0.01, tmp_path, registry) is None  # a run would recompute it
+    assert len(report_study(study, tmp_path).rows) == 4  # a report takes what is stored
