@@ -71,10 +71,14 @@ def _print_rows(rows: list[dict]) -> None:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .study import load_study
 
+    from .runner import study_jobs
+
     study = load_study(args.study, _registry())
-    cases = len(study.methods) * len(study.resolutions)
+    cases = len(study_jobs(study))
+    ref = (f" + the reference run {study.reference_run[0]} at l0 = {study.reference_run[1]:g} m"
+           if cases > len(study.methods) * len(study.resolutions) else "")
     print(f"{args.study}: valid study '{study.name}': {len(study.methods)} method(s) x "
-          f"{len(study.resolutions)} resolution(s) = {cases} case(s), output {study.output}")
+          f"{len(study.resolutions)} resolution(s){ref} = {cases} case(s), output {study.output}")
     return EXIT_OK
 
 

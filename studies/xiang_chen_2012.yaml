@@ -90,6 +90,12 @@ methods:
     radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
     wall_velocity: mirror
 resolutions: [0.01]          # m, the paper's l0
+# No measurements are public, so the errors of the report (error against run time) are taken against
+# a finer run of traditional MPS (l0 = 5 mm, 8000 fluid particles; validated on the channel flows, the
+# Bingham deposit and Martin & Moyce): a reference of convenience, flagged as such in the summary
+# (front_position_reference) and the report. It favours traditional MPS, whose error is then its own
+# convergence error only.
+reference_run: {method: traditional_mps, spacing: 0.005}
 time:
   end: 0.6                   # s
   dt: 1.0e-4                 # s, the paper's

@@ -44,6 +44,8 @@ def test_every_method_starts_and_reports(registry, tmp_path):
     result = run_study(study, tmp_path, quiet=True)
     assert {row["method"] for row in result.rows} == {"traditional_mps", "xiang_chen", "xiang_chen_fs31",
                                                       "xiang_chen_split", "isph", "isph_split"}
+    assert len(result.rows) == 7  # and the reference run, traditional MPS at l0 = 5 mm
+    assert sum(bool(row.get("reference_run")) for row in result.rows) == 1
     for row in result.rows:
         assert row["status"] == "finished", row["diagnosis"]
         assert row["front_at_0.37s"] is None  # not reached in a smoke run
@@ -63,3 +65,6 @@ def test_flagship_runs_to_the_end_with_its_figures(registry, tmp_path):
             for t in ("0.1s", "0.3s", "0.37s", "0.6s"):
                 assert (tmp_path / row["case"] / f"{field}_{t}.png").stat().st_size > 10_000
     assert (tmp_path / "surface_profile.png").is_file() and (tmp_path / "front_position.png").is_file()
+    # error against run time, with the reference run flagged (no measurements are public)
+    assert (tmp_path / "error_vs_time_front_error_rms.png").stat().st_size > 10_000
+    assert "Reference: the run traditional_mps/l0=0.005 of this study" in (tmp_path / "report.md").read_text()
