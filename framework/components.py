@@ -49,6 +49,7 @@ class Kernel(Component, ABC):
 
     kind = "kernel"
     normalised: ClassVar[bool] = False
+    monotone: ClassVar[bool] = True  # non-increasing in r (mpsph.testing checks what a kernel claims)
 
     @abstractmethod
     def weight(self, r: np.ndarray, re: float, dim: int) -> np.ndarray: ...
@@ -71,6 +72,12 @@ class OperatorSet(Component, ABC):
     """
 
     kind = "operators"
+    #: relative error of the gradient of a linear field and of the Laplacian of |x|^2 at an interior
+    #: particle of the initial lattice (1e-9: exact there, as MPS; an SPH set states its quadrature error)
+    lattice_tolerance: ClassVar[float] = 1e-9
+    #: whether pressure_gradient and viscous_acceleration are antisymmetric pair by pair (equal masses:
+    #: the forces of all particles sum to zero); mpsph.testing checks what a set claims
+    conserves_momentum: ClassVar[bool] = False
 
     def prepare(self, kernel: Kernel, l0: float, dim: int) -> None:
         self.kernel, self.l0, self.dim = kernel, l0, dim

@@ -166,6 +166,9 @@ class SPHOperators(mpsph.OperatorSet):
     """The SPH operators of ISPH (Shao & Lo 2003) on the method's SPH kernel (module docstring)."""
 
     name = "sph"
+    #: the cubic spline's lattice quadrature error, re = 2.1 to 4.1 l0 (measured largest: see tests/test_testing_kit.py)
+    lattice_tolerance = 0.02
+    conserves_momentum = True
 
     class Params(mpsph.Params):
         eta: float = mpsph.param(0.1, unit="h", gt=0.0, description="eta of the Shao-Lo and Morris Laplacians, "

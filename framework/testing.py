@@ -1,0 +1,334 @@
+"""Property tests of kernels, operator sets and rheologies, for the built-ins and for plugin authors.
+
+Call the checks from your own tests; each raises :class:`PropertyViolation` (an AssertionError)
+that names the component, the property, the case and the size of the violation::
+
+    from mpsph.testing import check_kernel, check_operator_set, check_rheology
+
+    def test_my_kernel():
+        check_kernel(MyKernel())
+
+    def test_my_operators():
+        check_operator_set(MyOperators(), MyKernel())
+
+Randomised properties run through hypothesis with the active settings profile: ``mpsph-ci``
+(15 examples, no shrinking: the default here) or ``mpsph-deep`` (300, shrunk to a minimal case), chosen with the environment variable
+``MPSPH_HYPOTHESIS_PROFILE`` or ``hypothesis.settings.load_profile``. The strategies
+(:func:`lattices`, :func:`clouds`, :func:`radii`, :func:`polynomials`, :func:`shear_rates`) are
+public too. Needs hypothesis (the extra ``test``).
+
+What the checks claim, and why the tolerances are what they are:
+
+- kernels: w >= 0; w = 0 at and beyond the support radius re; dw/dr matches a central difference
+  (to 1e-4 relative, the difference's own truncation error at step 1e-5 re); non-increasing in r
+  where ``Kernel.monotone`` is True; a ``normalised`` kernel integrates to 1 in 2D and 3D (radial
+  quadrature, 1e-6).
+- operator sets, at an interior particle of a square/cubic lattice with the set's own
+  ``OperatorSet.lattice_tolerance`` (relative; 1e-9 for a set exact on the lattice such as MPS, the
+  kernel's lattice quadrature error for SPH): the gradient of a constant is 0 and of a linear field
+  its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d. On random clouds (minimum
+  spacing 0.6 l0): results do not depend on the particle order, on a translation, nor (rotated
+  back) on a rotation, to 1e-9 of their scale; ``laplacian_coefficients`` are symmetric
+  (c_ij = c_ji, the pressure matrix is symmetric) and its Dirichlet system is solved to the
+  residual asked for; with ``OperatorSet.conserves_momentum`` the pressure and viscous
+  accelerations of equal masses sum to zero (1e-10 of the sum of their magnitudes).
+- rheologies: mu positive and finite from |gamma| = 0 to 1e9 1/s and at most ``max_viscosity``;
+  optionally shear-thinning (non-increasing), bounded, a yield stress (mu |gamma| >= tau past the
+  yield rate) or a Newtonian limit.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from .components import Kernel, OperatorSet, Rheology
+from .lattice_constants import lattice_offsets
+from .linalg import SPDSolver, pairwise_matrix
+from .neighbours import NeighbourSearch
+from .state import FLUID, Pairs
+
+settings.register_profile("mpsph-ci", max_examples=15, deadline=None, phases=[Phase.explicit, Phase.generate],
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.register_profile("mpsph-deep", max_examples=300, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.load_profile(os.environ.get("MPSPH_HYPOTHESIS_PROFILE", "mpsph-ci"))
+
+
+class PropertyViolation(AssertionError):
+    """A component broke a property: which component, which property, on what case, by how much."""
+
+    def __init__(self, component: Any, prop: str, case: str, size: float, allowed: float) -> None:
+        name = getattr(component, "name", type(component).__name__)
+        self.component, self.property, self.case, self.size, self.allowed = name, prop, case, size, allowed
+        super().__init__(f"{type(component).__name__} '{name}' violates '{prop}' on {case}: "
+                         f"violation {size:.3g}, allowed {allowed:.3g}")
+
+
+def _require(ok: bool, component, prop: str, case: str, size: float, allowed: float) -> None:
+    if not ok:
+        raise PropertyViolation(component, prop, case, float(size), float(allowed))
+
+
+# ----------------------------------------------------------------------------- strategies
+
+def lattice(side: int, dim: int, l0: float = 1.0) -> np.ndarray:
+    """A square (2D) or cubic (3D) lattice of side**dim points at spacing l0 (m), corner at the origin."""
+    axes = [np.arange(side) * l0] * dim
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+
+
+def lattices(dim: int = 2, l0: float = 0.01) -> st.SearchStrategy[np.ndarray]:
+    """Lattices of 7 to 11 (2D) or 7 (3D) points a side, shifted by a random offset (m)."""
+    sides = st.integers(7, 11) if dim == 2 else st.just(7)
+    return st.builds(lambda side, shift: lattice(side, dim, l0) + shift * l0, sides, st.floats(-5.0, 5.0))
+
+
+def clouds(dim: int = 2, l0: float = 0.01, min_spacing: float = 0.6) -> st.SearchStrategy[np.ndarray]:
+    """Random clouds: a jittered lattice (jitter up to 0.5 l0) thinned to points at least
+    ``min_spacing`` l0 apart, 20 to 150 points (m)."""
+    def build(seed: int, side: int, jitter: float) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        x = lattice(side, dim, l0) + rng.uniform(-jitter, jitter, (side**dim, dim)) * l0
+        keep = []
+        for i, p in enumerate(x):
+            if all(np.linalg.norm(x[j] - p) >= min_spacing * l0 for j in keep):
+                keep.append(i)
+        return x[keep]
+
+    sides = st.integers(5, 12) if dim == 2 else st.integers(3, 5)
+    return st.builds(build, st.integers(0, 2**32 - 1), sides, st.floats(0.0, 0.5))
+
+
+def radii(low: float = 2.0, high: float = 4.1) -> st.SearchStrategy[float]:
+    """Support radii re as multiples of l0."""
+    return st.floats(low, high)
+
+
+def polynomials(dim: int = 2, degree: int = 2) -> st.SearchStrategy[Callable[[np.ndarray], np.ndarray]]:
+    """Polynomial fields of total degree <= ``degree`` (0 to 2) in ``dim`` coordinates, coefficients in [-5, 5]."""
+    terms = [()] + [(a,) for a in range(dim)] * (degree >= 1) + \
+        [(a, b) for a in range(dim) for b in range(a, dim)] * (degree >= 2)
+    coefficients = st.lists(st.floats(-5.0, 5.0), min_size=len(terms), max_size=len(terms))
+
+    def field(c: list[float]) -> Callable[[np.ndarray], np.ndarray]:
+        def f(x: np.ndarray) -> np.ndarray:
+            out = np.zeros(len(x))
+            for ci, t in zip(c, terms):
+                out += ci * np.prod(x[:, list(t)], axis=1) if t else ci
+            return out
+        return f
+
+    return st.builds(field, coefficients)
+
+
+def shear_rates() -> st.SearchStrategy[float]:
+    """Shear-rate magnitudes (1/s): 0, tiny, ordinary and huge."""
+    return st.one_of(st.just(0.0), st.floats(1e-12, 1e-6), st.floats(1e-6, 1e3), st.floats(1e3, 1e9))
+
+
+def make_pairs(x: np.ndarray, re: float, kernel: Kernel, kind: np.ndarray | None = None) -> Pairs:
+    """The pairs of radius re (m) at positions x with the kernel's weights, as the time loop builds them."""
+    d = x.shape[1]
+    kind = np.full(len(x), FLUID, np.int8) if kind is None else np.asarray(kind, np.int8)
+    indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(np.ascontiguousarray(x, float), re)
+    return Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind)
+
+
+def _centre(x: np.ndarray) -> int:
+    return int(np.argmin(np.linalg.norm(x - x.mean(axis=0), axis=1)))
+
+
+def _run(test: Callable) -> None:
+    """Run a hypothesis-decorated property (the active profile's settings)."""
+    test()
+
+
+# ----------------------------------------------------------------------------- kernels
+
+def check_kernel(kernel: Kernel, dims: Sequence[int] = (2, 3), radii_: Sequence[float] = (0.021, 0.031, 1.0, 4.1)) -> None:
+    """Every kernel property of the module docstring, for each dimension and support radius (m)."""
+    for dim in dims:
+        for re in radii_:
+            r = np.linspace(0.0, 1.5 * re, 3001)[1:]
+            w, dw = kernel.weight(r, re, dim), kernel.derivative(r, re, dim)
+            case = f"dim={dim}, re={re:g} m"
+            _require(np.all(w >= 0), kernel, "non-negative", case, -w.min(), 0.0)
+            beyond = r >= re
+            _require(np.all(w[beyond] == 0) and np.all(dw[beyond] == 0), kernel, "zero at and beyond the support",
+                     case, float(np.abs(w[beyond]).max(initial=0.0) + np.abs(dw[beyond]).max(initial=0.0)), 0.0)
+            inner = r[(r > 0.02 * re) & (r < 0.98 * re)]
+            h = 1e-5 * re
+            fd = (kernel.weight(inner + h, re, dim) - kernel.weight(inner - h, re, dim)) / (2 * h)
+            scale = np.abs(kernel.derivative(inner, re, dim)).max() + 1e-300
+            err = np.abs(kernel.derivative(inner, re, dim) - fd).max() / scale
+            _require(err < 1e-4, kernel, "derivative matches a central difference", case, err, 1e-4)
+            if getattr(kernel, "monotone", True):
+                rise = np.max(np.diff(w[r < re]), initial=0.0) / (w.max() + 1e-300)
+                _require(rise <= 1e-12, kernel, "non-increasing in r", case, rise, 1e-12)
+            if kernel.normalised:
+                from scipy.integrate import quad
+
+                area = 2 * np.pi if dim == 2 else 4 * np.pi
+                total = quad(lambda s: area * float(kernel.weight(np.array([s]), re, dim)[0]) * s ** (dim - 1),
+                             0.0, re, points=[re / 2], epsabs=1e-13, epsrel=1e-11, limit=200)[0]
+                _require(abs(total - 1) < 1e-6, kernel, "integrates to 1", case, abs(total - 1), 1e-6)
+
+
+# ----------------------------------------------------------------------------- operator sets
+
+def _prepared(operators: OperatorSet, kernel: Kernel, l0: float, dim: int) -> OperatorSet:
+    operators.prepare(kernel, l0, dim)
+    return operators
+
+
+def check_lattice_consistency(operators: OperatorSet, kernel: Kernel, dim: int = 2, l0: float = 0.01,
+                              radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1)) -> None:
+    """Gradient and Laplacian of constant, linear and quadratic fields at an interior lattice particle."""
+    tol = operators.lattice_tolerance
+    side = 2 * int(np.ceil(max(radii_))) + 3  # the centre particle's support lies inside the lattice
+    x = lattice(side, dim, l0)
+    i = _centre(x)
+    for k in radii_:
+        re = k * l0
+        ops = _prepared(operators, kernel, l0, dim)
+        pairs = make_pairs(x, re, kernel)
+        case = f"interior particle of a {side}^{dim} lattice, re = {k:g} l0"
+        g0 = np.abs(ops.gradient(pairs, np.full(len(x), 3.0))[i]).max() * l0
+        _require(g0 < 1e-9, operators, "gradient of a constant is 0", case, g0, 1e-9)
+        slope = np.arange(1.0, dim + 1.0) * 2.0
+        g = ops.gradient(pairs, x @ slope)[i]
+        err = np.abs(g - slope).max() / np.abs(slope).max()
+        _require(err <= tol, operators, "gradient of a linear field is its slope", case, err, tol)
+        l_const = np.abs(ops.laplacian(pairs, np.full(len(x), 3.0))[i]) * l0**2
+        _require(l_const < 1e-9, operators, "Laplacian of a constant is 0", case, l_const, 1e-9)
+        lap = ops.laplacian(pairs, np.sum((x - x[i]) ** 2, axis=1))[i]
+        err = abs(lap - 2 * dim) / (2 * dim)
+        _require(err <= tol, operators, "Laplacian of |x|^2 is 2d", case, err, tol)
+
+
+def _all_outputs(ops: OperatorSet, pairs: Pairs, x: np.ndarray, p: np.ndarray, u: np.ndarray, mu: np.ndarray):
+    return {"number_density": ops.number_density(pairs), "gradient": ops.gradient(pairs, p),
+            "divergence": ops.divergence(pairs, u), "laplacian": ops.laplacian(pairs, p),
+            "pressure_gradient": ops.pressure_gradient(pairs, p, 1000.0),
+            "viscous_acceleration": ops.viscous_acceleration(pairs, u, mu, 1000.0)}
+
+
+def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[int] = (2,), l0: float = 0.01) -> None:
+    """Every operator property of the module docstring (lattice consistency, then random clouds)."""
+    for dim in dims:
+        check_lattice_consistency(operators, kernel, dim, l0)
+
+        @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
+        def invariance(x, k, seed):
+            rng = np.random.default_rng(seed)
+            re = k * l0
+            ops = _prepared(operators, kernel, l0, dim)
+            n = len(x)
+            p, u, mu = rng.uniform(0, 1e3, n), rng.normal(size=(n, dim)), rng.uniform(0.5, 2.0, n)
+            case = f"a random cloud of {n} points (seed {seed}), re = {k:.3g} l0"
+            base = _all_outputs(ops, make_pairs(x, re, kernel), x, p, u, mu)
+            order = rng.permutation(n)
+            moved = _all_outputs(ops, make_pairs(x[order], re, kernel), x[order], p[order], u[order], mu[order])
+            shifted = _all_outputs(ops, make_pairs(x + 0.37 * l0, re, kernel), x + 0.37 * l0, p, u, mu)
+            angle = rng.uniform(0, 2 * np.pi)
+            R = np.eye(dim)
+            R[:2, :2] = [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
+            xr = x @ R.T
+            rotated = _all_outputs(ops, make_pairs(xr, re, kernel), xr, p, u @ R.T, mu)
+            for name, value in base.items():
+                scale = np.abs(value).max() + 1e-300
+                err = np.abs(moved[name] - value[order]).max() / scale
+                _require(err < 1e-9, operators, f"{name} does not depend on the particle order", case, err, 1e-9)
+                err = np.abs(shifted[name] - value).max() / scale
+                _require(err < 1e-9, operators, f"{name} does not depend on a translation", case, err, 1e-9)
+                back = rotated[name]
+                if value.ndim == 2:  # vectors rotate with the frame
+                    back = back @ R
+                err = np.abs(back - value).max() / scale
+                _require(err < 1e-9, operators, f"{name} does not depend on a rotation", case, err, 1e-9)
+
+        @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
+        def symmetry_and_momentum(x, k, seed):
+            rng = np.random.default_rng(seed)
+            re = k * l0
+            ops = _prepared(operators, kernel, l0, dim)
+            pairs = make_pairs(x, re, kernel)
+            n = len(x)
+            case = f"a random cloud of {n} points (seed {seed}), re = {k:.3g} l0"
+            c = ops.laplacian_coefficients(pairs)
+            rows = pairs.rows()
+            lookup = {(int(a), int(b)): v for a, b, v in zip(rows, pairs.indices, c)}
+            asym = max((abs(v - lookup.get((b, a), 0.0)) for (a, b), v in lookup.items()), default=0.0)
+            scale = np.abs(c).max() + 1e-300
+            _require(asym / scale < 1e-12, operators, "laplacian_coefficients are symmetric (c_ij = c_ji)", case,
+                     asym / scale, 1e-12)
+            fixed = np.zeros(n, bool)
+            fixed[rng.choice(n, max(1, n // 10), replace=False)] = True
+            A = pairwise_matrix(pairs.indptr, pairs.indices, c, np.arange(n), fixed, 0.0)
+            b = np.where(fixed, 0.0, rng.normal(size=n))
+            res = SPDSolver("jacobi", rtol=1e-10, maxiter=5000).solve(A, b)
+            resid = np.linalg.norm(A @ res.x - b) / (np.linalg.norm(b) + 1e-300)
+            _require(resid <= 1e-9, operators, "the pressure matrix's solve meets rtol = 1e-10", case, resid, 1e-9)
+            if operators.conserves_momentum:
+                p, u, mu = rng.uniform(0, 1e3, n), rng.normal(size=(n, dim)), rng.uniform(0.5, 2.0, n)
+                for name, a in (("pressure_gradient", ops.pressure_gradient(pairs, p, 1000.0)),
+                                ("viscous_acceleration", ops.viscous_acceleration(pairs, u, mu, 1000.0))):
+                    err = np.abs(a.sum(axis=0)).max() / (np.abs(a).sum() + 1e-300)
+                    _require(err < 1e-10, operators, f"{name} conserves momentum (pair forces sum to 0)", case,
+                             err, 1e-10)
+
+        _run(invariance)
+        _run(symmetry_and_momentum)
+
+
+# ----------------------------------------------------------------------------- rheologies
+
+def check_rheology(rheology: Rheology, *, shear_thinning: bool = False, bounds: tuple[float, float] | None = None,
+                   yield_stress: float | None = None, yield_rate: float | None = None,
+                   newtonian: float | None = None) -> None:
+    """mu positive, finite and <= max_viscosity for every shear rate; optionally non-increasing
+    (``shear_thinning``), within ``bounds`` (Pa s), a stress mu |gamma| >= ``yield_stress`` (Pa) for
+    |gamma| >= ``yield_rate`` (1/s), or equal to ``newtonian`` (Pa s) at every rate."""
+    fixed = np.concatenate([[0.0], np.logspace(-12, 9, 211)])
+    mu = np.asarray(rheology.viscosity(fixed), float)
+    case = "shear rates 0 and 1e-12 to 1e9 1/s"
+    _require(np.all(np.isfinite(mu)) and np.all(mu > 0), rheology, "viscosity positive and finite", case,
+             float(np.nanmax(-mu, initial=0.0)) if np.all(np.isfinite(mu)) else np.inf, 0.0)
+    top = rheology.max_viscosity()
+    over = (mu.max() - top) / top
+    _require(over <= 1e-12, rheology, "viscosity <= max_viscosity()", case, over, 1e-12)
+
+    @given(st.lists(shear_rates(), min_size=1, max_size=20))
+    def pointwise(rates):
+        g = np.sort(np.asarray(rates, float))
+        m = np.asarray(rheology.viscosity(g), float)
+        case = f"shear rates {np.array2string(g, precision=3)} 1/s"
+        _require(np.all(np.isfinite(m)) and np.all(m > 0), rheology, "viscosity positive and finite", case,
+                 np.inf, 0.0)
+        if shear_thinning:
+            rise = np.max(np.diff(m), initial=0.0) / m.max()
+            _require(rise <= 1e-12, rheology, "shear-thinning (viscosity non-increasing)", case, rise, 1e-12)
+        if bounds is not None:
+            lo, hi = bounds
+            out = max(lo - m.min(), m.max() - hi, 0.0) / hi
+            _require(out <= 1e-12, rheology, f"viscosity within [{lo:g}, {hi:g}] Pa s", case, out, 1e-12)
+        if yield_stress is not None:
+            past = g >= (yield_rate or 0.0)
+            if past.any():
+                short = np.max(yield_stress - m[past] * g[past]) / yield_stress
+                _require(short <= 1e-12, rheology, f"stress >= yield stress {yield_stress:g} Pa past yielding",
+                         case, max(short, 0.0), 1e-12)
+        if newtonian is not None:
+            err = np.abs(m - newtonian).max() / newtonian
+            _require(err <= 1e-12, rheology, f"Newtonian limit mu = {newtonian:g} Pa s", case, err, 1e-12)
+
+    _run(pointwise)
+
+
+__all__ = ["PropertyViolation", "check_kernel", "check_lattice_consistency", "check_operator_set", "check_rheology",
+           "clouds", "lattice", "lattices", "make_pairs", "polynomials", "radii", "shear_rates"]
