@@ -60,3 +60,78 @@ def skip_dummy(indptr, indices, kind, c):
             if kind[i] == 2 or kind[indices[k]] == 2:
                 out[k] = 0.0
     return out
+
+
+@nb.njit(cache=True, parallel=True)
+def over_r_squared(w, r, coef):
+    """coef w_k / r_k^2 per pair (0 where r_k = 0): the pair factor of the MPS gradient and divergence."""
+    out = np.zeros(w.shape[0])
+    for k in nb.prange(w.shape[0]):
+        if r[k] > 0.0:
+            out[k] = coef * w[k] / (r[k] * r[k])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+    """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i.
+
+    Rows of FLUID particles (and WALL ones with ``wall_rows``); base_i = phi_i or, with ``use_min``,
+    the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
+    Dummy neighbours and pairs with f_k = 0 are skipped. MPS: f = (d/n0) w/r^2; SPH: f = -V_j W'/r.
+    """
+    n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
+    out = np.zeros((n, d, m))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        base = phi[i].copy()
+        if use_min:
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] != 2:
+                    for b in range(m):
+                        base[b] = min(base[b], phi[j, b])
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2 or f[k] == 0.0:
+                continue
+            for a in range(d):
+                for b in range(m):
+                    out[i, a, b] += f[k] * rij[k, a] * (phi[j, b] - base[b])
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def pair_divergence(indptr, indices, rij, f, kind, u):
+    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (f as in
+    :func:`pair_gradient`)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            dot = 0.0
+            for a in range(d):
+                dot += (u[j, a] - u[i, a]) * rij[k, a]
+            s += f[k] * dot
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def row_sums(indptr, w, start):
+    """start + sum over each particle's pairs of w_k: a number density (start = W(0) for an SPH density)."""
+    n = indptr.shape[0] - 1
+    out = np.empty(n)
+    for i in nb.prange(n):
+        s = start
+        for k in range(indptr[i], indptr[i + 1]):
+            s += w[k]
+        out[i] = s
+    return out

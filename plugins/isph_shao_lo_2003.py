@@ -60,64 +60,13 @@ from scipy.spatial import cKDTree
 import mpsph
 from mpsph.lattice_constants import lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
-from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
+                            viscosity_coefficients)
 
 DUMMY, FLUID, WALL = mpsph.DUMMY, mpsph.FLUID, mpsph.WALL
 
 
 # ----------------------------------------------------------------------------- numba kernels
-
-@nb.njit(cache=True, parallel=True)
-def _number_density(indptr, w, w0):
-    n = indptr.shape[0] - 1
-    out = np.empty(n)
-    for i in nb.prange(n):
-        s = w0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += w[k]
-        out[i] = s
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _gradient(indptr, indices, rij, r, dw, kind, vol, phi):
-    """sum_j V_j (phi_j - phi_i) grad_i W_ij, (N, d, m) for phi (N, m); FLUID and WALL rows."""
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    m = phi.shape[1]
-    out = np.zeros((n, d, m))
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
-                continue
-            f = -vol[j] * dw[k] / r[k]
-            for a in range(d):
-                for b in range(m):
-                    out[i, a, b] += f * rij[k, a] * (phi[j, b] - phi[i, b])
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _divergence(indptr, indices, rij, r, dw, kind, vol, u):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    out = np.zeros(n)
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
-                continue
-            dot = 0.0
-            for a in range(d):
-                dot += (u[j, a] - u[i, a]) * rij[k, a]
-            s += -vol[j] * dw[k] / r[k] * dot
-        out[i] = s
-    return out
-
 
 @nb.njit(cache=True, parallel=True)
 def _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
@@ -193,7 +142,7 @@ class SPHOperators(mpsph.OperatorSet):
         """n_i = W(0) + sum_j W_ij (1/m^dim), all kinds; cached on the pairs."""
         n = pairs.cache.get("sph_n")
         if n is None:
-            n = _number_density(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
+            n = row_sums(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
             pairs.cache["sph_n"] = n
         return n
 
@@ -220,16 +169,25 @@ class SPHOperators(mpsph.OperatorSet):
         return c
 
     # ------------------------------------------------------------------ operators
+    def _pair_factor(self, pairs):
+        """-V_j W'_ij / r_ij per pair (0 at r = 0): sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
+        f = pairs.cache.get("sph_f")
+        if f is None:
+            volume = 1.0 / self.number_density(pairs)
+            f = np.divide(-volume[pairs.indices] * pairs.dw, pairs.r, out=np.zeros_like(pairs.r), where=pairs.r > 0)
+            pairs.cache["sph_f"] = f
+        return f
+
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
-                        1.0 / self.number_density(pairs), field)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
+                            False, True)
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
-                           1.0 / self.number_density(pairs), np.ascontiguousarray(u, dtype=np.float64))
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64))
 
     def laplacian_coefficients(self, pairs):
         """c_ij = 8 n0/(n_i + n_j)^2 (-r W')/(r^2 + eta^2), 1/m^2: rho0 div((1/rho) grad phi) = sum_j c_ij (phi_j - phi_i)."""

@@ -50,7 +50,8 @@ import numpy as np
 import scipy.sparse as sp
 
 import mpsph
-from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
+from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pair_gradient, row_sums,
+                            skip_dummy, viscosity_coefficients)
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver, pairwise_matrix
 
@@ -94,43 +95,6 @@ class MPSWeight(mpsph.Kernel):
 # ----------------------------------------------------------------------------- operator kernels
 
 @nb.njit(cache=True, parallel=True)
-def _number_density(indptr, w):
-    n = indptr.shape[0] - 1
-    out = np.zeros(n)
-    for i in nb.prange(n):
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += w[k]
-        out[i] = s
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _gradient_scalar(indptr, indices, rij, r, w, kind, phi, coef, use_min):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    out = np.zeros((n, d))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        base = phi[i]
-        if use_min:
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if kind[j] != 2 and phi[j] < base:
-                    base = phi[j]
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            f = (phi[j] - base) * w[k] / (r[k] * r[k])
-            for a in range(d):
-                out[i, a] += f * rij[k, a]
-        for a in range(d):
-            out[i, a] *= coef
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
 def _gradient_corrected(indptr, indices, rij, r, w, kind, phi, coef, use_min, rho):
     """Gradient with the corrective matrix C_i = [sum_j w_ij r_ij (x) r_ij / |r_ij|^2]^-1 (exact for linear fields)."""
     n, d = indptr.shape[0] - 1, rij.shape[1]
@@ -170,61 +134,6 @@ def _gradient_corrected(indptr, indices, rij, r, w, kind, phi, coef, use_min, rh
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _gradient_vector(indptr, indices, rij, r, w, kind, u, coef):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    m = u.shape[1]
-    out = np.zeros((n, d, m))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            f = w[k] / (r[k] * r[k])
-            for a in range(d):
-                for b in range(m):
-                    out[i, a, b] += coef * f * rij[k, a] * (u[j, b] - u[i, b])
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _divergence(indptr, indices, rij, r, w, kind, u, coef):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    out = np.zeros(n)
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            dot = 0.0
-            for a in range(d):
-                dot += (u[j, a] - u[i, a]) * rij[k, a]
-            s += dot * w[k] / (r[k] * r[k])
-        out[i] = coef * s
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _laplacian(indptr, indices, w, kind, phi, coef):
-    n, m = indptr.shape[0] - 1, phi.shape[1]
-    out = np.zeros((n, m))
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            for b in range(m):
-                out[i, b] += coef * w[k] * (phi[j, b] - phi[i, b])
-    return out
-
-
 class MPSOperators(mpsph.OperatorSet):
     """The operator set of classic MPS (Koshizuka & Oka 1996; Koshizuka, Nobe & Oka 1998)."""
 
@@ -254,7 +163,7 @@ class MPSOperators(mpsph.OperatorSet):
         return c
 
     def number_density(self, pairs):
-        return _number_density(pairs.indptr, pairs.w)
+        return row_sums(pairs.indptr, pairs.w, 0.0)
 
     def reference_density(self, re):
         return self.constants(re)[0]
@@ -263,23 +172,25 @@ class MPSOperators(mpsph.OperatorSet):
         n0, lam = self.constants(re)
         return 2.0 * self.dim / (lam * n0)
 
+    def _pair_factor(self, pairs, scale: float = 1.0):
+        """(d/n0) w_ij / r_ij^2 per pair (times ``scale``)."""
+        return over_r_squared(pairs.w, pairs.r, scale * self.dim / self.constants(pairs.re)[0])
+
     def gradient(self, pairs, phi):
-        n0 = self.constants(pairs.re)[0]
         phi = np.asarray(phi, dtype=np.float64)
-        args = (pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind)
-        if phi.ndim == 1:
-            return _gradient_scalar(*args, phi, self.dim / n0, False)
-        return _gradient_vector(*args, np.ascontiguousarray(phi), self.dim / n0)
+        field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
+                            False, False)
+        return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        n0 = self.constants(pairs.re)[0]
-        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
-                           np.ascontiguousarray(u, dtype=np.float64), self.dim / n0)
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64))
 
     def laplacian(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
-        out = _laplacian(pairs.indptr, pairs.indices, pairs.w, pairs.kind,
-                         np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), self._laplacian_coef(pairs.re))
+        out = apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.laplacian_coefficients(pairs),
+                             np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), True)
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
@@ -291,8 +202,9 @@ class MPSOperators(mpsph.OperatorSet):
         if self.params.corrective_matrix:
             return _gradient_corrected(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
                                        np.asarray(p, dtype=np.float64), self.dim / n0, use_min, rho)
-        return _gradient_scalar(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
-                                np.asarray(p, dtype=np.float64), self.dim / (n0 * rho), use_min)
+        field = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
+        return pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs, 1.0 / rho), pairs.kind,
+                             field, use_min, False)[:, :, 0]
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         return apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)

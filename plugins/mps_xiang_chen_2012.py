@@ -89,7 +89,8 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import apply_pairwise, skip_dummy, viscosity_coefficients
+from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pair_gradient, row_sums,
+                            skip_dummy, viscosity_coefficients)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 
 FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
@@ -105,80 +106,6 @@ def _mps_weight(r, re):
         if 0.0 < r[k] < re:
             w[k] = re / r[k] - 1.0
     return w
-
-
-@nb.njit(cache=True, parallel=True)
-def _number_density(indptr, w):
-    n = indptr.shape[0] - 1
-    out = np.zeros(n)
-    for i in nb.prange(n):
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += w[k]
-        out[i] = s
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _gradient(indptr, indices, rij, r, w, kind, phi, coef, use_min, wall_rows):
-    """(d/n0) sum_j (phi_j - base_i) (x) r_ij w_ij / r_ij^2 for phi (N, m): out[i, a, b] = d phi_b / d x_a."""
-    n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
-    out = np.zeros((n, d, m))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        base = phi[i].copy()
-        if use_min:
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if kind[j] != 2:
-                    for b in range(m):
-                        base[b] = min(base[b], phi[j, b])
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
-                continue
-            f = coef * w[k] / (r[k] * r[k])
-            for a in range(d):
-                for b in range(m):
-                    out[i, a, b] += f * rij[k, a] * (phi[j, b] - base[b])
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _divergence(indptr, indices, rij, r, w, kind, u, coef):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    out = np.zeros(n)
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
-                continue
-            dot = 0.0
-            for a in range(d):
-                dot += (u[j, a] - u[i, a]) * rij[k, a]
-            s += dot * w[k] / (r[k] * r[k])
-        out[i] = coef * s
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _laplacian(indptr, indices, w, kind, phi, coef):
-    n, m = indptr.shape[0] - 1, phi.shape[1]
-    out = np.zeros((n, m))
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
-                continue
-            for b in range(m):
-                out[i, b] += coef * w[k] * (phi[j, b] - phi[i, b])
-    return out
 
 
 @nb.njit(cache=True, parallel=True)
@@ -282,7 +209,7 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     # ------------------------------------------------------------------ MPS operators
     def number_density(self, pairs):
-        return _number_density(pairs.indptr, pairs.w)
+        return row_sums(pairs.indptr, pairs.w, 0.0)
 
     def reference_density(self, re):
         return self.constants(re, "kernel")[0]
@@ -290,18 +217,19 @@ class XiangChenOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
-                        field, self._gradient_coef(pairs.re), False, True)
+        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re))
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind, field, False, True)
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return _divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
-                           np.ascontiguousarray(u, dtype=np.float64), self._gradient_coef(pairs.re))
+        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re))
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64))
 
     def laplacian(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
-        out = _laplacian(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind,
-                         np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), self._laplacian_coef(pairs.re))
+        out = apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.laplacian_coefficients(pairs),
+                             np.ascontiguousarray(phi.reshape(phi.shape[0], -1)), True)
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
@@ -310,8 +238,9 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def pressure_gradient(self, pairs, p, rho):
         p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
-        out = _gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.r, self._pair_weight(pairs), pairs.kind,
-                        p, self._gradient_coef(pairs.re) / rho, self.params.gradient_correction == "minimum", False)
+        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re) / rho)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind, p,
+                            self.params.gradient_correction == "minimum", False)
         return out[:, :, 0]
 
     # ------------------------------------------------------------------ stress
