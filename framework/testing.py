@@ -13,7 +13,7 @@ that names the component, the property, the case and the size of the violation::
 
 Randomised properties run through hypothesis with the active settings profile: ``mpsph-ci``
 (15 examples, no shrinking: the default here) or ``mpsph-deep`` (300, shrunk to a minimal case), chosen with the environment variable
-``MPSPH_HYPOTHESIS_PROFILE`` or ``hypothesis.settings.load_profile``. The strategies
+``MPSPH_HYPOTHESIS_PROFILE`` (importing the module loads no profile). The strategies
 (:func:`lattices`, :func:`clouds`, :func:`radii`, :func:`polynomials`, :func:`shear_rates`) are
 public too. Needs hypothesis (the extra ``test``).
 
@@ -27,7 +27,8 @@ What the checks claim, and why the tolerances are what they are:
   ``OperatorSet.lattice_tolerance`` (relative; 1e-9 for a set exact on the lattice such as MPS, the
   kernel's lattice quadrature error for SPH): the gradient of a constant is 0 and of a linear field
   its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d. On random clouds (minimum
-  spacing 0.6 l0): results do not depend on the particle order, on a translation, nor (rotated
+  spacing 0.6 l0, no pair within 1e-6 re of the support radius, where being a neighbour is
+  round-off): results do not depend on the particle order, on a translation, nor (rotated
   back) on a rotation, to 1e-9 of their scale; ``laplacian_coefficients`` are symmetric
   (c_ij = c_ji, the pressure matrix is symmetric) and its Dirichlet system is solved to the
   residual asked for; with ``OperatorSet.conserves_momentum`` the pressure and viscous
@@ -43,7 +44,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 
 from .components import Kernel, OperatorSet, Rheology
@@ -56,7 +57,6 @@ settings.register_profile("mpsph-ci", max_examples=15, deadline=None, phases=[Ph
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 settings.register_profile("mpsph-deep", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-settings.load_profile(os.environ.get("MPSPH_HYPOTHESIS_PROFILE", "mpsph-ci"))
 
 
 class PropertyViolation(AssertionError):
@@ -139,13 +139,27 @@ def make_pairs(x: np.ndarray, re: float, kernel: Kernel, kind: np.ndarray | None
     return Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind)
 
 
+def _clear_of_the_support(x: np.ndarray, re: float) -> bool:
+    """No pair of points within 1e-6 re of the support radius: whether such a pair is a neighbour is
+    round-off, and a neighbour of zero weight can still change a result (the MPS minimum pressure)."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(x)
+    near = tree.query_pairs(re * (1 + 1e-6), output_type="ndarray")
+    if near.size == 0:
+        return True
+    r = np.linalg.norm(x[near[:, 0]] - x[near[:, 1]], axis=1)
+    return not np.any(np.abs(r - re) < 1e-6 * re)
+
+
 def _centre(x: np.ndarray) -> int:
     return int(np.argmin(np.linalg.norm(x - x.mean(axis=0), axis=1)))
 
 
 def _run(test: Callable) -> None:
-    """Run a hypothesis-decorated property (the active profile's settings)."""
-    test()
+    """Run a hypothesis-decorated property with the kit's profile (``MPSPH_HYPOTHESIS_PROFILE``, default
+    ``mpsph-ci``); the caller's own hypothesis settings are left alone."""
+    settings(settings.get_profile(os.environ.get("MPSPH_HYPOTHESIS_PROFILE", "mpsph-ci")))(test)()
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -227,6 +241,7 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
         def invariance(x, k, seed):
             rng = np.random.default_rng(seed)
             re = k * l0
+            assume(_clear_of_the_support(x, re))
             ops = _prepared(operators, kernel, l0, dim)
             n = len(x)
             p, u, mu = rng.uniform(0, 1e3, n), rng.normal(size=(n, dim)), rng.uniform(0.5, 2.0, n)
@@ -256,6 +271,7 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
         def symmetry_and_momentum(x, k, seed):
             rng = np.random.default_rng(seed)
             re = k * l0
+            assume(_clear_of_the_support(x, re))
             ops = _prepared(operators, kernel, l0, dim)
             pairs = make_pairs(x, re, kernel)
             n = len(x)
