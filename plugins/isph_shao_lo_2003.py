@@ -41,8 +41,11 @@ or their sum (``mixed``: Asai, Aly, Sonoda & Sakai 2012, J. Appl. Math. 2012, 13
 term weighted by the relaxation gamma in both (gamma = 1: Shao & Lo). The pure density source is
 stiff near a free surface: on the square lattice with re = 2.6 l0 the second row under a flat
 surface has rho/rho0 = 0.9904, just above the 0.99 threshold, so it is not a Dirichlet row and its
-source 0.0096/dt^2 is 1e6 1/s^2 at dt = 1e-4 s: an l0 = 5 mm tank at rest blew up by 0.3 s.
-with p = 0 on free-surface particles (Dirichlet); fluid and wall particles are unknowns; then
+source 0.0096/dt^2 is 1e6 1/s^2 at dt = 1e-4 s: an l0 = 5 mm tank at rest blew up by 0.3 s, and
+the flagship dam break left the domain at 0.377 s. The defaults are therefore the divergence-free
+source with negative pressures clipped (``clip_negative``), which holds the tank within 3% at
+dt = 5e-4 and 1e-4 s and passes Martin & Moyce (studies/hydrostatic_tank.yaml, tests). The PPE has
+p = 0 on free-surface particles (Dirichlet); fluid and wall particles are unknowns; then
 u^{n+1} = u* - dt (1/rho grad p), x^{n+1} = x^n + dt (u^n + u^{n+1})/2 (Shao & Lo's update).
 Walls (the same wall and dummy particles as MPS): wall particles solve the PPE; each dummy particle
 takes the pressure of its nearest wall particle plus the hydrostatic difference, p_d = p_w +
