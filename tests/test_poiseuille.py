@@ -211,9 +211,10 @@ def test_sph_stress_forms_fail_poiseuille_and_their_split_forms_pass(registry, t
       has no growing mode inside the lattice, so the walls feed it. The test asserts the growth;
       the split form (Morris Laplacian, studies/poiseuille.yaml) gives 0.38% and 0.41%.
     """
-    study = with_resolutions(load("poiseuille_sph_stress.yaml", registry), [0.001, 0.0005])
-    result = run_study(study, tmp_path, quiet=True)
-    rows = {(r["method"], r["spacing"]): r for r in result.rows}
+    rows = {}
+    for l0, dt in ((0.001, 2e-4), (0.0005, 1e-4)):  # 40 across: the split form's explicit limit is 1.9e-4 s
+        study = with_resolutions(load("poiseuille_sph_stress.yaml", registry, dt=dt), [l0])
+        rows |= {(r["method"], r["spacing"]): r for r in run_study(study, tmp_path / f"l0={l0}", quiet=True).rows}
     for key, row in rows.items():
         assert row["status"] == "finished", row["diagnosis"]
         print(f"\n{key}: RMS error {row['profile_error_rms']:.4f}")
