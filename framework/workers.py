@@ -49,6 +49,7 @@ def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, 
     """Run ``jobs`` (method, spacing) in ``workers`` processes; ``finished(job, outcome)`` as each ends."""
     from .runner import CaseOutcome, _info, case_key
 
+    jobs = sorted(jobs, key=lambda job: job[1])  # finest (longest) first, so no long case starts last
     workers = max(1, min(workers, len(jobs)))
     threads = max(1, (os.cpu_count() or 1) // workers)
     context = multiprocessing.get_context("spawn")
@@ -108,6 +109,7 @@ def run_on_dask(study, jobs: list[tuple[str, float]], out: Path, scheduler: str,
         client = Client(cluster)
     else:
         client = Client(scheduler)
+    jobs = sorted(jobs, key=lambda job: job[1])  # finest (longest) first
     tasks = {case_key(*job): bar.case(case_key(*job), study.time.end) for job in jobs}
     try:
         futures = {client.submit(_run_job, study, m, s, str(out), figures, pure=False, key=f"mpsph-{case_key(m, s)}"):
