@@ -380,7 +380,8 @@ def _study_model(registry: Registry) -> type[BaseModel]:
         name: _Label = Field(description="study name (names the default output folder)")
         description: str = Field("", description="free text")
         output: str | None = Field(None, min_length=1,
-                                   description="output folder relative to the study file (default results/<name>)")
+                                   description="output folder relative to the study file, inside its folder "
+                                   "(default results/<name>)")
         scene: component("scene") = Field(description="the case to simulate")
         fluid: Fluid = Field(description="the fluid and its constitutive law")
         methods: dict[_Label, Method] = Field(min_length=1, description="method label -> method")
@@ -450,6 +451,12 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
     except ValidationError as exc:
         raise StudyError(file, [(_key(loc), msg) for loc, msg in _problems(exc, model)]) from None
     base_dir = Path(base_dir).absolute()
+    if m.output is not None:
+        target = Path(os.path.normpath(base_dir / m.output))
+        if Path(m.output).is_absolute() or not target.is_relative_to(base_dir):
+            raise StudyError(file, [("output", f"must be a folder inside the study's own ({base_dir}), got "
+                                               f"{m.output!r}: a study writes only there (use --out to choose "
+                                               "another folder)")])
     t = m.time
     time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
                     t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)))

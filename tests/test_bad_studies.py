@@ -87,3 +87,15 @@ def test_mutated_studies_give_only_study_errors(registry, data):
 def test_random_data_gives_only_study_errors(registry, data):
     REGISTRY[:] = [registry]
     _check(data)
+
+
+def test_an_output_folder_outside_the_study_is_refused(registry, tmp_path):
+    import pytest
+
+    data = copy.deepcopy(BASE)
+    for bad in ("../elsewhere", "/tmp/out", "results/../../x"):
+        data["output"] = bad
+        with pytest.raises(StudyError, match=r"bad\.yaml: output: must be a folder inside the study's own"):
+            parse_study(data, file="bad.yaml", base_dir=tmp_path, registry=registry)
+    data["output"] = "results/mine"
+    assert parse_study(data, file="bad.yaml", base_dir=tmp_path, registry=registry).output == tmp_path / "results/mine"

@@ -185,10 +185,10 @@ def test_component_labels_and_create(registry):
 
 def test_explicit_time_options_and_output(tmp_path, registry):
     def edit(d):
-        d["output"] = "../out/mm"
+        d["output"] = "out/mm"
         d["time"].update(cfl=0.5, samples=0.01, snapshots=0.05)
     study = load_study(edited(tmp_path, edit), registry)
-    assert study.output == tmp_path.absolute().parent / "out" / "mm"
+    assert study.output == tmp_path.absolute() / "out" / "mm"
     assert study.time.cfl == 0.5 and study.time.samples == 0.01
     assert study.time.snapshots == pytest.approx((0.0, 0.05, 0.1, 0.15))
 
