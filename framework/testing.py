@@ -201,9 +201,11 @@ def _prepared(operators: OperatorSet, kernel: Kernel, l0: float, dim: int) -> Op
 
 
 def check_lattice_consistency(operators: OperatorSet, kernel: Kernel, dim: int = 2, l0: float = 0.01,
-                              radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1)) -> None:
-    """Gradient and Laplacian of constant, linear and quadratic fields at an interior lattice particle."""
-    tol = operators.lattice_tolerance
+                              radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1), tolerance: float | None = None) -> None:
+    """Gradient and Laplacian of constant, linear and quadratic fields at an interior lattice particle,
+    for support radii ``radii_`` (multiples of l0), to ``tolerance`` (default the set's
+    ``lattice_tolerance``; a kernel of its own may need another, with its reason)."""
+    tol = operators.lattice_tolerance if tolerance is None else tolerance
     side = 2 * int(np.ceil(max(radii_))) + 3  # the centre particle's support lies inside the lattice
     x = lattice(side, dim, l0)
     i = _centre(x)
@@ -232,10 +234,12 @@ def _all_outputs(ops: OperatorSet, pairs: Pairs, x: np.ndarray, p: np.ndarray, u
             "viscous_acceleration": ops.viscous_acceleration(pairs, u, mu, 1000.0)}
 
 
-def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[int] = (2,), l0: float = 0.01) -> None:
-    """Every operator property of the module docstring (lattice consistency, then random clouds)."""
+def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[int] = (2,), l0: float = 0.01,
+                       radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1), tolerance: float | None = None) -> None:
+    """Every operator property of the module docstring (lattice consistency at ``radii_`` to ``tolerance``,
+    see :func:`check_lattice_consistency`, then random clouds)."""
     for dim in dims:
-        check_lattice_consistency(operators, kernel, dim, l0)
+        check_lattice_consistency(operators, kernel, dim, l0, radii_, tolerance)
 
         @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
         def invariance(x, k, seed):
