@@ -145,7 +145,8 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
                      sample_interval=study.time.samples, snapshot_times=study.time.snapshots,
                      sampler=lambda st: {k: v for m in metrics for k, v in m.sample(st, scene).items()},
                      writer=lambda t, st: writer.write(t, st.x, _fields(st)),
-                     record_times=tuple(sorted(set().union(*wanted))), recorder=recorder)
+                     record_times=tuple(sorted(set().union(*wanted))), recorder=recorder,
+                     policy=study.time.policy, dt_min=study.time.dt_min, on_limit=study.time.on_limit)
     counts = scene.counts()
     meta = {"case": case_key(method_label, spacing), "study": study.name, "method": method_label,
             "spacing": spacing, "dim": scene.dim, "stages": sim.stages, "status": "running",
@@ -170,7 +171,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
            "steps": result.steps, "wall_seconds": result.wall_seconds,
            "us_per_particle_step": 1e6 * result.wall_seconds / max(result.steps * n_total, 1),
            "status": result.status, "diagnosis": result.diagnosis,
-           "mean_pressure_iterations": result.solver["mean_iterations"]} | values
+           "mean_pressure_iterations": result.solver["mean_iterations"]} | result.extra | values
     meta.update(status=result.status, diagnosis=result.diagnosis, steps=result.steps,
                 wall_seconds=result.wall_seconds, stage_seconds=result.stage_seconds, solver=result.solver,
                 metrics=values, snapshots=[[t, str(p.name)] for t, p in writer.files])

@@ -102,19 +102,36 @@ class Simulation:
     ``snapshot_times`` (s) through ``writer(t, state)``, and ``recorder(t, state)`` called at
     ``record_times`` (s; those after ``end`` are dropped), each reached exactly by the time loop.
     ``skin`` is the neighbour-list skin in l0.
+
+    Stability limits (s) are computed every step (:meth:`limits`): advection l0/u_max (no particle
+    moves a spacing in a step), the explicit viscous limit of the operator set for the largest
+    viscosity present (when the viscous step is explicit; :meth:`OperatorSet.explicit_viscous_limit`,
+    which scales as 1/nu) and the acceleration limit 0.25 sqrt(l0/a_max) (Monaghan 1992), a from the
+    last step. ``policy`` "fixed" keeps dt and, with ``on_limit`` "stop", refuses to start when dt is
+    above the viscous limit at the rheology's largest viscosity and stops with a diagnosis when dt
+    exceeds the advection or viscous limit; "adaptive" takes dt = min(dt, cfl l0/u_max, 0.9 viscous,
+    acceleration), cfl defaulting to 0.2, and stops when that falls below ``dt_min``. The smallest
+    value of each limit over the run goes into the result.
     """
 
     def __init__(self, scene: SceneData, *, density: float, rheology: Rheology, method: Method,
                  dt: float, end: float, cfl: float | None = None, sample_interval: float | None = None,
                  snapshot_times: tuple[float, ...] = (), sampler: Callable[[State], dict[str, float]] | None = None,
                  writer: Callable[[float, State], None] | None = None, record_times: tuple[float, ...] = (),
-                 recorder: Callable[[float, State], None] | None = None, skin: float = 0.3) -> None:
+                 recorder: Callable[[float, State], None] | None = None, skin: float = 0.3,
+                 policy: str = "fixed", dt_min: float | None = None, on_limit: str = "stop") -> None:
         self.scene, self.rho, self.rheology, self.method = scene, float(density), rheology, method
         self.dt, self.end, self.cfl = float(dt), float(end), cfl
         self.sample_interval = float(sample_interval or end / 100)
         self.snapshot_times = sorted(float(t) for t in snapshot_times)
         self.record_times = sorted({float(t) for t in record_times if 0.0 <= float(t) <= self.end})
         self.sampler, self.writer, self.recorder = sampler, writer, recorder
+        if policy not in ("fixed", "adaptive") or on_limit not in ("stop", "continue"):
+            raise ValueError(f"policy must be fixed or adaptive and on_limit stop or continue, got {policy!r}, {on_limit!r}")
+        self.policy, self.on_limit = policy, on_limit
+        self.dt_min = float(dt_min) if dt_min is not None else self.dt / 1000.0
+        self._accel_max = 0.0
+        self.limit_minima: dict[str, float] = {}
         l0, dim = scene.l0, scene.dim
         self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
         method.operators.prepare(method.kernel, l0, dim)
@@ -141,6 +158,9 @@ class Simulation:
                 raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
                                  "(viscous_coefficients) with these parameters: use viscous_step: explicit")
             self._viscous_solvers = [SPDSolver("auto", rtol=1e-10) for _ in range(dim)]
+        explicit = "viscous" in self.stages and method.viscous_step == "explicit"
+        # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
+        self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
 
     def _timed_pairs(self, x, re):
         with self.timer("neighbours"):
@@ -261,12 +281,57 @@ class Simulation:
         raise SimulationError({"guard": guard, "step": self.state.step, "time": self.state.t,
                                "particles": particles[:10].tolist(), "count": int(particles.size), "limit": limit})
 
+    def limits(self) -> dict[str, float]:
+        """The stability limits (s) at the present state: advection, viscous (explicit steps), acceleration."""
+        st = self.state
+        fluid = st.kind == FLUID
+        umax = float(np.max(np.linalg.norm(st.u[fluid], axis=1), initial=0.0))
+        out = {"advection": self.scene.l0 / umax if umax > 0 else np.inf}
+        if np.isfinite(self._viscous_unit):
+            nu = float(np.max(st.mu[fluid], initial=0.0)) / self.rho
+            out["viscous"] = self._viscous_unit / nu if nu > 0 else np.inf
+        out["acceleration"] = 0.25 * np.sqrt(self.scene.l0 / self._accel_max) if self._accel_max > 0 else np.inf
+        return out
+
+    def _start_check(self) -> None:
+        """A fixed dt above the explicit viscous limit at the rheology's largest viscosity does not start."""
+        if self.policy != "fixed" or self.on_limit != "stop" or not np.isfinite(self._viscous_unit):
+            return
+        nu = self.rheology.max_viscosity() / self.rho
+        limit = self._viscous_unit / nu if nu > 0 else np.inf
+        if self.dt > limit:
+            raise SimulationError({"guard": "time step above the explicit viscous limit", "step": 0, "time": 0.0,
+                                   "particles": [], "count": 0,
+                                   "limit": f"dt = {self.dt:g} s > {limit:.4g} s at the largest viscosity "
+                                            f"{self.rheology.max_viscosity():g} Pa s (use viscous_step: implicit, a "
+                                            "smaller dt, policy: adaptive, or on_limit: continue)"})
+
     def time_step(self) -> float:
+        """The next dt: the study's (capped by cfl) or, adaptive, the limits'; a fixed dt is checked against them."""
         dt = self.dt
+        st = self.state
+        limits = self.limits()
+        for k, v in limits.items():
+            self.limit_minima[k] = min(self.limit_minima.get(k, np.inf), v)
+        if self.policy == "adaptive":
+            cfl = self.cfl if self.cfl is not None else 0.2
+            dt = min(dt, cfl * limits["advection"], 0.9 * limits.get("viscous", np.inf), limits["acceleration"])
+            if dt < self.dt_min:
+                self._fail("time step collapsed", np.array([], dtype=int),
+                           f"adaptive dt = {dt:.3g} s < dt_min = {self.dt_min:g} s; limits (s): "
+                           + ", ".join(f"{k} {v:.3g}" for k, v in limits.items()))
+            return dt
         if self.cfl is not None:
-            umax = float(np.max(np.linalg.norm(self.state.u[self.state.kind == FLUID], axis=1), initial=0.0))
-            if umax > 0:
-                dt = min(dt, self.cfl * self.scene.l0 / umax)
+            dt = min(dt, self.cfl * limits["advection"])
+        if self.on_limit == "stop":
+            for name in ("advection", "viscous"):
+                if dt > limits.get(name, np.inf):
+                    fluid = np.flatnonzero(st.kind == FLUID)
+                    worst = fluid[np.argmax(np.linalg.norm(st.u[fluid], axis=1) if name == "advection"
+                                            else st.mu[fluid])]
+                    self._fail(f"time step above the {name} limit", np.array([worst]),
+                               f"dt = {dt:.4g} s > {limits[name]:.4g} s; limits (s): "
+                               + ", ".join(f"{k} {v:.3g}" for k, v in limits.items()))
         return dt
 
     # ------------------------------------------------------------------ the run
@@ -302,6 +367,7 @@ class Simulation:
                     self.writer(t, st)
 
         try:
+            self._start_check()
             record(0.0)
             for t_event in events:
                 if t_event <= 0.0:
@@ -310,7 +376,10 @@ class Simulation:
                     dt = self.time_step()
                     if st.t + dt >= t_event - 1e-9 * dt:
                         dt = t_event - st.t
+                    u_before = st.u[st.kind == FLUID].copy()
                     info = self.step(dt)
+                    accel = np.linalg.norm(st.u[st.kind == FLUID] - u_before, axis=1) / dt
+                    self._accel_max = float(np.max(accel, initial=0.0))
                     iters += info.iterations
                     solves += 1
                     unconverged += 0 if info.converged else 1
@@ -327,5 +396,6 @@ class Simulation:
         wall = time.perf_counter() - start
         solver = {"mean_iterations": iters / max(solves, 1), "unconverged_solves": unconverged,
                   "neighbour_rebuilds": self.search.builds}
+        extra = {f"dt_limit_{k}_min": (float(v) if np.isfinite(v) else None) for k, v in self.limit_minima.items()}
         return RunResult(status, st.step, wall, series, list(self.stages), dict(self.timer.totals), solver,
-                         diagnosis, st)
+                         diagnosis, st, extra)

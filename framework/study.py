@@ -84,6 +84,9 @@ class TimeSpec:
     cfl: float | None
     samples: float
     snapshots: tuple[float, ...]
+    policy: str = "fixed"
+    dt_min: float | None = None
+    on_limit: str = "stop"
 
 
 @dataclass(frozen=True)
@@ -315,6 +318,14 @@ class Time(_Strict):
     end: float = param(..., unit="s", description="end time of the run", gt=0)
     dt: float = param(..., unit="s", description="time step (the largest one when cfl is set)", gt=0)
     cfl: float | None = param(None, unit="1", description="if set, dt is capped at cfl*l0/u_max", gt=0, le=1)
+    policy: Literal["fixed", "adaptive"] = param(
+        "fixed", unit="1", description="fixed: dt as given, and a run whose dt exceeds a stability limit stops "
+        "(or refuses to start) with a diagnosis; adaptive: dt follows the limits, at most dt and at least dt_min")
+    dt_min: float | None = param(None, unit="s", gt=0, description="adaptive: the smallest dt before the run "
+                                 "stops as collapsed (default dt/1000)")
+    on_limit: Literal["stop", "continue"] = param(
+        "stop", unit="1", description="fixed: what a dt above a stability limit does: stop the case, or go on "
+        "(recorded in the summary)")
     samples: float | None = param(None, unit="s", description="metric sampling interval (default end/100)", gt=0)
     snapshots: Annotated[Any, PlainValidator(_snapshots, json_schema_input_type=list[float] | float | None)] = param(
         None, unit="s", description="times of particle output, or their interval (default: 11 from 0 to end)")
@@ -459,7 +470,8 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
                                                "another folder)")])
     t = m.time
     time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
-                    t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)))
+                    t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)),
+                    t.policy, t.dt_min, t.on_limit)
     methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump(),
                                   x.viscous_step, x.wall_velocity)
                for label, x in m.methods.items()}

@@ -127,8 +127,11 @@ class VelocityProfile(mpsph.Metric):
         exact = self.exact(y, case)
         wall_speed = float(np.max(np.abs(case.scene.u[:, 0])))
         scale = wall_speed if self.params.flow == "couette" else float(np.max(np.abs(exact)))
-        out = {"profile_error_rms": float(np.sqrt(np.nanmean((u - exact) ** 2)) / scale),
-               "profile_error_max": float(np.nanmax(np.abs(u - exact)) / scale),
+        # relative errors need a moving reference: a fluid that should stand still (G h <= tau_B) has none
+        relative = scale > 0.0
+        out = {"profile_error_rms": float(np.sqrt(np.nanmean((u - exact) ** 2)) / scale) if relative else None,
+               "profile_error_max": float(np.nanmax(np.abs(u - exact)) / scale) if relative else None,
+               "profile_speed_error_abs": float(np.nanmax(np.abs(u - exact))),
                "profile_speed_max": float(np.nanmax(u)), "profile_speed_exact": scale,
                "profile": [{"y": float(a), "u": float(b), "u_exact": float(c)} for a, b, c in zip(y, u, exact)]}
         l0 = case.scene.l0

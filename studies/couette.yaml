@@ -53,6 +53,8 @@ resolutions: [0.0003125]  # m: H/l0 = 16
 time:
   end: 0.6112           # s: 160 steps
   dt: 0.00382           # s: dt U/H = 0.382
+  on_limit: continue    # the top rows move 6 l0 a step along their own streamline (periodic in x): the
+                        # advection limit (no particle moves a spacing a step) does not apply to steady shear
   samples: 0.00382      # s: every step
   snapshots: [0.0, 0.6112]
 metrics:

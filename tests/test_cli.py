@@ -63,7 +63,9 @@ def test_plugins_lists_parameters_with_units(capsys):
     ppe = out["components"]["pressure"]["mps_ppe"]
     units = {p["name"]: p["unit"] for p in ppe["parameters"]}
     assert units["compressibility"] == "1/Pa" and units["relaxation"] == "1"
-    assert all(p["builtin"] for p in out["plugins"])
+    builtin = {p["name"]: p["builtin"] for p in out["plugins"]}
+    assert builtin["mps_koshizuka_oka_1996"] and builtin["isph_shao_lo_2003"]
+    assert builtin["wendland_c2"] is False  # docs/examples/mpsph_example, installed by the test command
 
 
 def test_blocked_plugin_disappears_from_the_command_line(tmp_path):

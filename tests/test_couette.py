@@ -106,7 +106,7 @@ def couette_study(registry, rheology: dict, rate: float):
     # after about 80 steps at 100 1/s (measured), three times this estimate
     settle = math.ceil(math.log(1e4) / math.log1p(dt * nu * math.pi**2 / gap**2))
     steps = max(3 * settle, SETTLE) + AVERAGE
-    raw["time"] = {"end": steps * dt, "dt": dt, "samples": dt, "snapshots": []}
+    raw["time"] = {"end": steps * dt, "dt": dt, "samples": dt, "snapshots": [], "on_limit": "continue"}
     raw["metrics"][0]["window"] = (AVERAGE - 0.5) * dt
     return parse_study(raw, file="couette.yaml", base_dir=STUDIES, registry=registry), law
 
@@ -148,7 +148,8 @@ def run_couette(registry, name):
         return values
 
     sim = Simulation(scene, density=rho, rheology=law, method=build_method(spec, registry), dt=study.time.dt,
-                     end=study.time.end, sample_interval=study.time.samples, sampler=sampler)
+                     end=study.time.end, sample_interval=study.time.samples, sampler=sampler,
+                     on_limit=study.time.on_limit)
     holder["sim"] = sim
     start = time.perf_counter()
     result = sim.run()

@@ -101,7 +101,7 @@ def test_a_blocked_plugin_is_not_loaded():
 
 
 def test_blocking_with_no_kernel_left_says_so():
-    reg = Registry(blocked=[MPS_PLUGIN, "sph_cubic_spline"])  # the two built-in kernel plugins
+    reg = Registry(blocked=[MPS_PLUGIN, "sph_cubic_spline", "wendland_c2"])  # every kernel plugin installed
     with pytest.raises(PluginError, match="unknown kernel 'mps'; nothing is valid here"):
         reg.get("kernel", "mps")
 

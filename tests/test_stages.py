@@ -24,10 +24,10 @@ class ShearThinning(mpsph.Rheology):
         return 1e-3
 
 
-def _sim(scene, rheology, detector=True):
+def _sim(scene, rheology, detector=True, **options):
     method = Method("mps", MPSWeight(), MPSOperators(), NumberDensitySurface() if detector else None,
                     MPSPressurePoisson(), {"operators": 2.1, "free_surface": 2.1, "pressure": 3.1})
-    return Simulation(scene, density=1000.0, rheology=rheology, method=method, dt=5e-4, end=5e-3)
+    return Simulation(scene, density=1000.0, rheology=rheology, method=method, dt=5e-4, end=5e-3, **options)
 
 
 def test_newtonian_fluid_skips_the_strain_rate():
@@ -55,7 +55,11 @@ def test_inviscid_fluid_skips_the_viscous_term():
 
 
 def test_no_free_surface_no_detection():
-    """A scene without a free surface: the detector is never called, and the pressure is still solved."""
+    """A scene without a free surface: the detector is never called, and the pressure is still solved.
+
+    The tank is open at the top, so without a free-surface condition its top row is thrown off: a
+    particle passes 10 m/s (l0/dt) at step 45, which the advection guard stops (asserted below). The
+    stage test itself runs with on_limit "continue"."""
     scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
     scene.free_surface = False
 
@@ -63,7 +67,11 @@ def test_no_free_surface_no_detection():
         def detect(self, ctx):
             raise AssertionError("free-surface detection ran in a scene without a free surface")
 
-    sim = _sim(scene, Newtonian())
+    guarded = _sim(scene, Newtonian())
+    guarded.method.free_surface = Refuse()
+    stopped = guarded.run()
+    assert stopped.status == "failed" and stopped.diagnosis["guard"] == "time step above the advection limit"
+    sim = _sim(scene, Newtonian(), on_limit="continue")
     sim.method.free_surface = Refuse()
     result = sim.run()
     assert result.status == "finished", result.diagnosis
