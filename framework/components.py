@@ -61,6 +61,12 @@ class Kernel(Component, ABC):
         """w(0) (kernel units): the weight at zero distance; by default ``weight`` evaluated at r = 0."""
         return float(self.weight(np.zeros(1), re, dim)[0])
 
+    def gives_density(self, l0: float, dim: int) -> bool:
+        """Whether sum_j W_ij + W(0) is a density: the kernel is normalised and W(0) finite and positive
+        (checked at re = 2 l0)."""
+        w0 = self.self_weight(2.0 * l0, dim)
+        return bool(self.normalised and np.isfinite(w0) and w0 > 0.0)
+
 
 class OperatorSet(Component, ABC):
     """The discrete differential operators of one method, on the pairs of one radius.

@@ -28,3 +28,10 @@ def lattice_constants(weight, l0: float, re: float, dim: int) -> tuple[float, fl
     n0 = float(np.sum(w))
     lam = float(np.sum(r**2 * w) / n0)
     return n0, lam
+
+
+def lattice_density(kernel, l0: float, re: float, dim: int) -> float:
+    """n0 = W(0) + sum_j W(|r_ij|) over the lattice neighbours (1/m^dim): the SPH number density of an
+    interior particle, the self term included (``kernel`` a :class:`mpsph.Kernel` with a finite W(0))."""
+    r = np.linalg.norm(lattice_offsets(l0, re, dim), axis=1)
+    return float(np.sum(kernel.weight(r, re, dim)) + kernel.self_weight(re, dim))

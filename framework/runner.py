@@ -241,11 +241,11 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
         if scheduler is not None and todo:
             from .workers import run_on_dask
 
-            run_on_dask(study, todo, out, scheduler, workers, bar, plotting, lambda job, o: finished(job, o), registry)
+            run_on_dask(study, todo, out, scheduler, workers, bar, plotting, finished, registry)
         elif workers > 1 and len(todo) > 1:
             from .workers import run_parallel
 
-            run_parallel(study, todo, out, workers, bar, plotting, lambda job, o: finished(job, o), registry)
+            run_parallel(study, todo, out, workers, bar, plotting, finished, registry)
         else:
             for job in todo:
                 task = bar.case(case_key(*job), study.time.end)
@@ -273,17 +273,18 @@ def against_reference(study: Study, registry: Registry, outcomes: list[CaseOutco
         return outcomes
     ref_key = case_key(*study.reference_run)
     ref = next((o for o in outcomes if o.row["case"] == ref_key), None)
+    metrics = [spec.create(registry) for spec in study.metrics]
     result = []
     for o in outcomes:
         row = dict(o.row)
         if o is ref:
             row["reference_run"] = True
         elif ref is not None and ref.row["status"] == "finished" and o.row["status"] == "finished":
-            for index, spec in enumerate(study.metrics):
-                values = spec.create(registry).against_run(o.series, o.info_for(index), ref.series, ref.info_for(index))
+            for index, metric in enumerate(metrics):
+                values = metric.against_run(o.series, o.info_for(index), ref.series, ref.info_for(index))
                 if values:
                     row.update(values)
-                    row[f"{spec.name}_reference"] = f"run {ref_key}"
+                    row[f"{metric.name}_reference"] = f"run {ref_key}"
         result.append(dataclasses.replace(o, row=row))
     return result
 

@@ -300,11 +300,9 @@ class Simulation:
         nu = self.rheology.max_viscosity() / self.rho
         limit = self._viscous_unit / nu if nu > 0 else np.inf
         if self.dt > limit:
-            raise SimulationError({"guard": "time step above the explicit viscous limit", "step": 0, "time": 0.0,
-                                   "particles": [], "count": 0,
-                                   "limit": f"dt = {self.dt:g} s > {limit:.4g} s at the largest viscosity "
-                                            f"{self.rheology.max_viscosity():g} Pa s (use viscous_step: implicit, a "
-                                            "smaller dt, policy: adaptive, or on_limit: continue)"})
+            self._fail("time step above the explicit viscous limit", np.array([], dtype=int),
+                       f"dt = {self.dt:g} s > {limit:.4g} s at the largest viscosity {self.rheology.max_viscosity():g} "
+                       "Pa s (use viscous_step: implicit, a smaller dt, policy: adaptive, or on_limit: continue)")
 
     def time_step(self) -> float:
         """The next dt: the study's (capped by cfl) or, adaptive, the limits'; a fixed dt is checked against them."""
@@ -376,9 +374,9 @@ class Simulation:
                     dt = self.time_step()
                     if st.t + dt >= t_event - 1e-9 * dt:
                         dt = t_event - st.t
-                    u_before = st.u[st.kind == FLUID].copy()
                     info = self.step(dt)
-                    accel = np.linalg.norm(st.u[st.kind == FLUID] - u_before, axis=1) / dt
+                    fluid = st.kind == FLUID  # u^n is the step's own copy in ctx.previous
+                    accel = np.linalg.norm(st.u[fluid] - self.ctx.previous[1][fluid], axis=1) / dt
                     self._accel_max = float(np.max(accel, initial=0.0))
                     iters += info.iterations
                     solves += 1

@@ -39,13 +39,15 @@ def _module_hash(name: str) -> str:
 
 
 def _core_hash() -> str:
-    import mpsph
+    """SHA-256 of the core's source files, read once per process (like :func:`_module_hash`)."""
+    if "" not in _source_hashes:
+        import mpsph
 
-    pkg = Path(mpsph.__file__).parent
-    digest = hashlib.sha256()
-    for path in sorted(pkg.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
+        digest = hashlib.sha256()
+        for path in sorted(Path(mpsph.__file__).parent.glob("*.py")):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+        _source_hashes[""] = digest.hexdigest()
+    return _source_hashes[""]
 
 
 def _spec(spec) -> dict[str, Any] | None:

@@ -241,15 +241,18 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
     for dim in dims:
         check_lattice_consistency(operators, kernel, dim, l0, radii_, tolerance)
 
-        @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
-        def invariance(x, k, seed):
-            rng = np.random.default_rng(seed)
+        def cloud_case(x, k, seed):
+            """(rng, re, prepared operators, description) of one random cloud; degenerate clouds are skipped."""
             re = k * l0
             assume(_clear_of_the_support(x, re))
-            ops = _prepared(operators, kernel, l0, dim)
+            case = f"a random cloud of {len(x)} points (seed {seed}), re = {k:.3g} l0"
+            return np.random.default_rng(seed), re, _prepared(operators, kernel, l0, dim), case
+
+        @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
+        def invariance(x, k, seed):
+            rng, re, ops, case = cloud_case(x, k, seed)
             n = len(x)
             p, u, mu = rng.uniform(0, 1e3, n), rng.normal(size=(n, dim)), rng.uniform(0.5, 2.0, n)
-            case = f"a random cloud of {n} points (seed {seed}), re = {k:.3g} l0"
             base = _all_outputs(ops, make_pairs(x, re, kernel), x, p, u, mu)
             order = rng.permutation(n)
             moved = _all_outputs(ops, make_pairs(x[order], re, kernel), x[order], p[order], u[order], mu[order])
@@ -273,13 +276,9 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
 
         @given(clouds(dim, l0), radii(2.1, 3.6), st.integers(0, 2**32 - 1))
         def symmetry_and_momentum(x, k, seed):
-            rng = np.random.default_rng(seed)
-            re = k * l0
-            assume(_clear_of_the_support(x, re))
-            ops = _prepared(operators, kernel, l0, dim)
+            rng, re, ops, case = cloud_case(x, k, seed)
             pairs = make_pairs(x, re, kernel)
             n = len(x)
-            case = f"a random cloud of {n} points (seed {seed}), re = {k:.3g} l0"
             c = ops.laplacian_coefficients(pairs)
             rows = pairs.rows()
             lookup = {(int(a), int(b)): v for a, b, v in zip(rows, pairs.indices, c)}

@@ -11,17 +11,10 @@ a kernel singular at r = 0 (the MPS weight) has no density and is refused at sta
 """
 from __future__ import annotations
 
-import numpy as np
 
 import mpsph
-from mpsph.lattice_constants import lattice_offsets
-
-
-def kernel_density(indptr: np.ndarray, w: np.ndarray, w0: float) -> np.ndarray:
-    """n_i = w0 + sum_j w_ij per particle of CSR pairs (1/m^dim)."""
-    counts = np.diff(indptr)
-    sums = np.add.reduceat(w, indptr[:-1]) if w.size else np.zeros(counts.size)
-    return w0 + np.where(counts > 0, sums, 0.0)
+from mpsph.lattice_constants import lattice_density
+from mpsph.pairwise import row_sums
 
 
 class DensityRatioSurface(mpsph.FreeSurfaceDetector):
@@ -35,8 +28,7 @@ class DensityRatioSurface(mpsph.FreeSurfaceDetector):
 
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
-        w0 = kernel.self_weight(2.0 * l0, dim)
-        if not (kernel.normalised and np.isfinite(w0) and w0 > 0.0):
+        if not kernel.gives_density(l0, dim):
             raise mpsph.MpsphError(
                 f"free_surface 'density_ratio' needs a normalised SPH kernel, finite at r = 0 (a density); kernel "
                 f"'{kernel.name}' is not: use number_density, or a kernel such as cubic_spline")
@@ -45,13 +37,12 @@ class DensityRatioSurface(mpsph.FreeSurfaceDetector):
     def reference(self, re: float) -> float:
         """n0 of the initial lattice for radius re, the self term included (1/m^dim)."""
         if re not in self._n0:
-            r = np.linalg.norm(lattice_offsets(self.l0, re, self.dim), axis=1)
-            self._n0[re] = float(np.sum(self.kernel.weight(r, re, self.dim)) + self.kernel.self_weight(re, self.dim))
+            self._n0[re] = lattice_density(self.kernel, self.l0, re, self.dim)
         return self._n0[re]
 
     def detect(self, ctx):
         pairs = ctx.pairs(self.stage)
-        n = kernel_density(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
+        n = row_sums(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
         return (n < self.params.threshold * self.reference(pairs.re)) & (ctx.state.kind != mpsph.DUMMY)
 
 

@@ -61,7 +61,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import mpsph
-from mpsph.lattice_constants import lattice_offsets
+from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
                             viscosity_coefficients)
@@ -134,8 +134,8 @@ class SPHOperators(mpsph.OperatorSet):
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
         self._n0: dict[float, float] = {}
-        w0 = kernel.self_weight(2.0 * l0, dim)
-        if not (kernel.normalised and np.isfinite(w0) and w0 > 0.0):
+        if not kernel.gives_density(l0, dim):
+            w0 = kernel.self_weight(2.0 * l0, dim)
             raise mpsph.MpsphError(
                 f"operators 'sph' need a normalised SPH kernel, finite at r = 0; kernel '{kernel.name}' "
                 f"{'is not normalised' if not kernel.normalised else f'gives W(0) = {w0}'}: use cubic_spline")
@@ -150,13 +150,9 @@ class SPHOperators(mpsph.OperatorSet):
         return n
 
     def reference_density(self, re):
-        n0 = self._n0.get(re)
-        if n0 is None:
-            off = lattice_offsets(self.l0, re, self.dim)
-            n0 = float(np.sum(self.kernel.weight(np.linalg.norm(off, axis=1), re, self.dim))
-                       + self.kernel.self_weight(re, self.dim))
-            self._n0[re] = n0
-        return n0
+        if re not in self._n0:
+            self._n0[re] = lattice_density(self.kernel, self.l0, re, self.dim)
+        return self._n0[re]
 
     def _eta2(self, re):
         return (self.params.eta * 0.5 * re) ** 2
