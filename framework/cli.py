@@ -118,6 +118,21 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render import find_cases, render_case
+
+    cases = find_cases(args.run)
+    fields = args.field or ["p"]
+    for case in cases:
+        r = render_case(case, fields, animation=None if args.animation == "none" else args.animation, fps=args.fps,
+                        width=args.width)
+        if not args.quiet:
+            n = sum(len(v) for v in r.pngs.values())
+            anims = ", ".join(p.name for p in r.animations.values())
+            print(f"{case}: {n} PNG(s){', ' + anims if anims else ''}")
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mpsph", description="Compare particle methods (MPS, SPH-kernel MPS, "
                                 "ISPH) on free-surface flows: run YAML studies, list plugins.",
@@ -147,6 +162,22 @@ def parser() -> argparse.ArgumentParser:
     plg = sub.add_parser("plugins", help="list plugins, their components, parameters, units and defaults")
     plg.add_argument("--json", action="store_true", help="machine-readable output")
     plg.set_defaults(func=_cmd_plugins)
+    ren = sub.add_parser("render", help="draw PNG snapshots and an animation of a run with pyvista, off-screen",
+                         description="Draw every snapshot of a run as render_<field>_<t>s.png (fluid coloured by the "
+                         "field, walls grey, a colour bar with the unit, the time in the corner) and an animation "
+                         "render_<field>.gif (or .mp4), into each case folder. Needs the extra 'render' (pyvista).")
+    ren.add_argument("run", type=Path, help="a case folder (<out>/<method>/l0=<spacing>/, with particles.pvd) "
+                     "or a study's output folder (every case under it)")
+    ren.add_argument("--field", "-f", action="append", choices=["p", "speed", "mu", "pressure", "velocity", "viscosity"],
+                     help="colour by pressure (p, Pa), velocity magnitude (speed, m/s) or viscosity (mu, Pa s, log "
+                          "scale); repeat for several (default p)")
+    ren.add_argument("--animation", choices=["gif", "mp4", "none"], default="gif",
+                     help="animation format (mp4 needs imageio-ffmpeg; default gif)")
+    ren.add_argument("--fps", type=float, default=4.0, help="animation frames per second (default 4)")
+    ren.add_argument("--width", type=_workers, default=1600, metavar="PIXELS",
+                     help="picture width in pixels (default 1600; the height follows the domain)")
+    ren.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
+    ren.set_defaults(func=_cmd_render)
     sch = sub.add_parser("schema", help="print the JSON Schema of study files for the installed plugins")
     sch.set_defaults(func=_cmd_schema)
     return p
