@@ -3,7 +3,10 @@
 The core defines the interfaces (:class:`Kernel`, :class:`OperatorSet`, :class:`Rheology`,
 :class:`FreeSurfaceDetector`, :class:`PressureSolver`, :class:`Scene`, :class:`Metric`), the time
 loop, neighbour search, metrics and output; the methods themselves come from plugins.
+For notebooks: :func:`run_study` runs a study file, :func:`load_case` and :func:`load_results` read
+results back as numpy arrays (:mod:`mpsph.api`).
 """
+from .api import CaseResults, load_case, load_results, run_study
 from .components import (Component, FreeSurfaceDetector, Kernel, Metric, OperatorSet, PressureSolver,
                          Rheology, Scene, SolveInfo, CaseInfo, time_tag)
 from .errors import MpsphError, PluginError, SimulationError, StudyError
@@ -15,4 +18,5 @@ from .state import DUMMY, FLUID, WALL, Pairs, State
 __version__ = "0.1.0"
 __all__ = ["Component", "FreeSurfaceDetector", "Kernel", "Metric", "OperatorSet", "PressureSolver",
            "Rheology", "Scene", "SolveInfo", "CaseInfo", "time_tag", "MpsphError", "PluginError", "SimulationError", "StudyError",
-           "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State"]
+           "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State",
+           "run_study", "load_case", "load_results", "CaseResults"]

@@ -166,3 +166,78 @@ def read_summary(directory: Path) -> list[dict]:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as e:
         raise MpsphError(f"{path}: cannot read summary: {e}") from None
+
+
+_XDMF_TYPES = {"f": ("Float", None), "i": ("Int", None), "u": ("UInt", None), "b": ("UChar", 1)}
+
+
+def _xdmf_item(a: np.ndarray, h5name: str, dataset: str) -> str:
+    kind, precision = _XDMF_TYPES[a.dtype.kind]
+    number = "UChar" if a.dtype.itemsize == 1 else kind
+    dims = " ".join(str(n) for n in a.shape)
+    return (f'<DataItem Dimensions="{dims}" NumberType="{number}" Precision="{precision or a.dtype.itemsize}" '
+            f'Format="HDF">{h5name}:{dataset}</DataItem>')
+
+
+def write_xdmf(pvd: Path, basename: str | None = None) -> Path:
+    """Write the snapshots a PVD collection lists as one XDMF (version 2) temporal collection next to it:
+    ``<basename>.xdmf`` with the arrays in ``<basename>.h5`` (group ``/<index>``: ``points`` (N, 3) m and
+    every point field), each snapshot its own Polyvertex grid (particles move, so each has its geometry).
+    ParaView and VTK's ``vtkXdmfReader`` open it. Needs h5py (the extra ``xdmf``). Returns the XDMF path."""
+    try:
+        import h5py
+    except ImportError:
+        raise MpsphError("XDMF output needs h5py (pip install 'mpsph[xdmf]')") from None
+    pvd = Path(pvd)
+    basename = basename or pvd.stem
+    h5_path, xdmf_path = pvd.with_name(f"{basename}.h5"), pvd.with_name(f"{basename}.xdmf")
+    grids = []
+
+    def write_h5(tmp):
+        with h5py.File(tmp, "w") as h5:
+            for index, (t, vtu) in enumerate(read_pvd(pvd)):
+                x, fields = read_snapshot(vtu, dim=3)
+                group, n = f"{index:05d}", len(x)
+                h5[f"{group}/points"] = x
+                h5[group].attrs["time"] = t
+                items = [f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>',
+                         f'<Geometry GeometryType="XYZ">{_xdmf_item(x, h5_path.name, f"/{group}/points")}</Geometry>']
+                for name, a in fields.items():
+                    a = np.ascontiguousarray(a)
+                    h5[f"{group}/{name}"] = a
+                    kind = "Vector" if a.ndim == 2 else "Scalar"
+                    items.append(f'<Attribute Name="{name}" AttributeType="{kind}" Center="Node">'
+                                 f'{_xdmf_item(a, h5_path.name, f"/{group}/{name}")}</Attribute>')
+                grids.append(f'<Grid Name="{group}" GridType="Uniform"><Time Value="{t!r}"/>'
+                             + "".join(items) + "</Grid>")
+
+    _atomic(h5_path, write_h5)
+    text = ('<?xml version="1.0"?>\n<Xdmf Version="2.0">\n<Domain>\n'
+            '<Grid Name="particles" GridType="Collection" CollectionType="Temporal">\n'
+            + "\n".join(grids) + "\n</Grid>\n</Domain>\n</Xdmf>\n")
+    atomic_write_text(xdmf_path, text)
+    return xdmf_path
+
+
+def read_xdmf(path: Path) -> list[tuple[float, np.ndarray, dict[str, np.ndarray]]]:
+    """(time in s, positions (N, 3) m, point fields) of every grid of an XDMF file :func:`write_xdmf` wrote."""
+    import h5py
+
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+        out = []
+        for grid in root.iter("Grid"):
+            if grid.get("GridType") != "Uniform":
+                continue
+            def load(item):
+                file, dataset = item.text.strip().split(":", 1)
+                with h5py.File(path.parent / file, "r") as h5:
+                    return np.asarray(h5[dataset])
+            t = float(grid.find("Time").get("Value"))
+            x = load(grid.find("Geometry/DataItem"))
+            fields = {a.get("Name"): load(a.find("DataItem")) for a in grid.findall("Attribute")}
+            out.append((t, x, fields))
+        return out
+    except (OSError, ET.ParseError, AttributeError, KeyError, ValueError) as e:
+        raise MpsphError(f"{path}: cannot read XDMF: {e}") from None

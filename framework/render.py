@@ -75,13 +75,14 @@ def _offscreen() -> None:
 
 def find_cases(run: str | Path) -> list[Path]:
     """The case folders of ``run``: itself if it holds ``particles.pvd``, else every
-    ``<method>/l0=<spacing>/`` under it with one (sorted)."""
+    ``<method>/l0=<spacing>/`` under it (at any depth: a study of several scenes has a folder per
+    variant) with one, sorted."""
     run = Path(run)
     if not run.is_dir():
         raise MpsphError(f"{run}: no such folder (expected a case folder with particles.pvd or a study's output folder)")
     if (run / "particles.pvd").is_file():
         return [run]
-    cases = sorted(p.parent for p in run.glob("*/l0=*/particles.pvd"))
+    cases = sorted(p.parent for p in run.rglob("particles.pvd") if p.parent.name.startswith("l0="))
     if not cases:
         raise MpsphError(f"{run}: neither a case folder (no particles.pvd) nor a study output folder "
                          "(no <method>/l0=<spacing>/particles.pvd under it)")
@@ -110,6 +111,12 @@ class _View:
     half_height: float
     size: tuple[int, int]
     dim: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def inside(self, x: np.ndarray) -> np.ndarray:
+        """Which particles lie in the framed box (the others would run under the colour bar)."""
+        return np.all((x >= self.lo - 1e-12) & (x <= self.hi + 1e-12), axis=1)
 
     @property
     def px_per_m(self) -> float:
@@ -134,7 +141,7 @@ def _view(points: list[np.ndarray], kinds: list[np.ndarray], dim: int, l0: float
     height = int(max(MIN_PARTICLES_HEIGHT, h * scale) + TOP_PX + BAR_PX)
     centre = (lo + hi) / 2
     centre[axes[1]] += (TOP_PX - BAR_PX) / (2 * scale) - max(0.0, MIN_PARTICLES_HEIGHT - h * scale) / (2 * scale)
-    return _View(axes, centre, height / (2 * scale), (width, height), 3 if solid else 2)
+    return _View(axes, centre, height / (2 * scale), (width, height), 3 if solid else 2, lo, hi)
 
 
 def _read(vtu: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -164,7 +171,9 @@ def _draw(pl, x: np.ndarray, fields: dict[str, np.ndarray], key: str, style: Fie
     import pyvista as pv
 
     pl.clear()
-    kind = np.asarray(fields["kind"]).astype(int)
+    keep = view.inside(x)
+    x, fields = x[keep], {k: np.asarray(v)[keep] for k, v in fields.items()}
+    kind = fields["kind"].astype(int)
     size = max(2.0, l0 * view.px_per_m)
     common = dict(render_points_as_spheres=True, point_size=size, lighting=False)
     for k, colour in ((WALL, WALL_COLOUR), (DUMMY, DUMMY_COLOUR)):
@@ -205,11 +214,12 @@ def _draw(pl, x: np.ndarray, fields: dict[str, np.ndarray], key: str, style: Fie
 
 
 def render_case(case: str | Path, fields: tuple[str, ...] | list[str] = ("p",), *, animation: str | None = "gif",
-                fps: float = 4.0, out: str | Path | None = None, width: int = WIDTH) -> CaseRender:
+                fps: float = 4.0, out: str | Path | None = None, width: int = WIDTH, reuse: bool = False) -> CaseRender:
     """Render every snapshot of one case folder, for each of ``fields``, into
     ``render_<field>_<t>s.png`` and (``animation`` "gif" or "mp4", or None) ``render_<field>.<ext>``
     at ``fps`` frames per second, in ``out`` (default: the case folder), at most ``width`` pixels wide.
-    Returns what was written."""
+    ``reuse``: a field whose pictures all exist and are newer than ``particles.pvd`` is not drawn again.
+    Returns what was written (or reused)."""
     reason = available()
     if reason:
         raise MpsphError(reason)
@@ -234,6 +244,18 @@ def render_case(case: str | Path, fields: tuple[str, ...] | list[str] = ("p",), 
     import pyvista as pv
 
     result = CaseRender(case)
+    if reuse:
+        stamp = (case / "particles.pvd").stat().st_mtime
+        for key in list(keys):
+            pngs = [out / f"render_{key}_{time_tag(t)}.png" for t, _ in snapshots]
+            anim = out / f"render_{key}.{animation}" if animation else None
+            if all(p.is_file() and p.stat().st_mtime >= stamp for p in pngs + ([anim] if anim else [])):
+                result.pngs[key] = pngs
+                if anim:
+                    result.animations[key] = anim
+                keys.remove(key)
+        if not keys:
+            return result
     pl = pv.Plotter(off_screen=True, window_size=list(view.size))
     try:
         for key in keys:
@@ -274,6 +296,22 @@ def render_run(run: str | Path, fields: tuple[str, ...] | list[str] = ("p",), *,
                fps: float = 4.0, width: int = WIDTH) -> list[CaseRender]:
     """:func:`render_case` for every case of ``run`` (a case folder or a study's output folder)."""
     return [render_case(case, fields, animation=animation, fps=fps, width=width) for case in find_cases(run)]
+
+
+def report_pictures(fields: tuple[str, ...], animation: str | None, cases: list[Path], out: Path) -> list[str]:
+    """Render (or reuse) ``fields`` of every case folder for a study's report and return its "Pictures"
+    section; a render that fails (no pyvista, no OpenGL) gives a line saying why instead."""
+    renders, problems = [], []
+    reason = available()
+    if reason:
+        return ["", "## Pictures", "", f"Not rendered: {reason}."]
+    for case in cases:
+        try:
+            renders.append(render_case(case, fields, animation=animation, reuse=True))
+        except Exception as exc:  # a picture that cannot be drawn must not hide the report
+            problems.append(f"- `{case.relative_to(out).as_posix()}`: {type(exc).__name__}: {exc}")
+    lines = report_lines(renders, out)
+    return lines + (["", "Not rendered:", ""] + problems if problems else [])
 
 
 def report_lines(renders: list[CaseRender], out: Path) -> list[str]:

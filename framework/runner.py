@@ -31,7 +31,8 @@ import numpy as np
 
 from . import figures as snapshot_figures
 from .components import CaseInfo, Metric, time_tag
-from .output import SnapshotWriter, _atomic, atomic_write_text, write_json, write_summary
+from .errors import MpsphError
+from .output import SnapshotWriter, _atomic, atomic_write_text, write_json, write_summary, write_xdmf
 from .registry import Registry, default_registry
 from .store import case_config, case_key as config_key, load_outcome, save_outcome
 from .simulation import Method, Simulation
@@ -289,6 +290,25 @@ def against_reference(study: Study, registry: Registry, outcomes: list[CaseOutco
     return result
 
 
+def _derived_outputs(study: Study, rows: list[dict], out: Path) -> str:
+    """What a study asks for that is made from each case's stored snapshots (so reused cases get it
+    too): the XDMF/HDF5 series (``output_formats: [xdmf]``) and the pyvista pictures (``figures.render``),
+    whose section of report.md this returns ("" if none)."""
+    cases = [out / r["case"] for r in rows if (out / r["case"] / "particles.pvd").is_file()]
+    for case in cases if study.xdmf else ():
+        xdmf, pvd = case / "particles.xdmf", case / "particles.pvd"
+        if not xdmf.is_file() or xdmf.stat().st_mtime < pvd.stat().st_mtime:
+            try:
+                write_xdmf(pvd)
+            except MpsphError as exc:
+                warnings.warn(f"{case}: no XDMF output: {exc}", RuntimeWarning, stacklevel=2)
+    if not study.render:
+        return ""
+    from .render import report_pictures
+
+    return "\n".join(report_pictures(study.render, study.animation, cases, out)) + "\n"
+
+
 def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry: Registry,
                  plotting: bool = True) -> StudyResult:
     """comparison.json, the metric figures and report.md from the outcomes of a study's cases."""
@@ -297,7 +317,8 @@ def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry:
     write_json(out / "comparison.json", comparison)
     figures = _plot(study, registry, outcomes, out) if plotting else []
     tradeoffs = _tradeoffs(study, registry, rows, out, plotting)
-    atomic_write_text(out / "report.md", _report(study, rows, comparison, figures, out, tradeoffs))
+    report = _report(study, rows, comparison, figures, out, tradeoffs) + _derived_outputs(study, rows, out)
+    atomic_write_text(out / "report.md", report)
     return StudyResult(rows, comparison, out, figures + [t["figure"] for t in tradeoffs if t["figure"]])
 
 

@@ -109,6 +109,12 @@ class Study:
     """fields (keys of :data:`mpsph.figures.FIELDS`) drawn as a PNG for every snapshot"""
     reference_run: tuple[str, float] | None = None
     """(method label, spacing in m) of the reference run, if the study has one"""
+    render: tuple[str, ...] = ()
+    """fields rendered with pyvista into the report (``figures.render``; :mod:`mpsph.render`)"""
+    animation: str | None = "gif"
+    """format of the rendered animations (gif or mp4), or None for none (``figures.animation``)"""
+    xdmf: bool = False
+    """also write each case's snapshots as one XDMF/HDF5 time series (``output_formats: [xdmf]``)"""
 
 
 # --- problems -------------------------------------------------------------------------------
@@ -346,11 +352,17 @@ def _check_field(value: str) -> str:
 
 
 class Figures(_Strict):
-    """The ``figures`` section: a picture of every snapshot per field (needs the extra ``plot``)."""
+    """The ``figures`` section: a picture of every snapshot per field (needs the extra ``plot``), and
+    pictures rendered with pyvista that the report embeds (the extra ``render``)."""
 
     fields: list[Annotated[str, AfterValidator(_check_field)]] = param(
-        ..., unit="1", min_length=1, description=f"fields to colour the particles by ({', '.join(FIELDS)}); "
+        [], unit="1", min_length=1, description=f"fields to colour the particles by ({', '.join(FIELDS)}); "
         "written as <method>/l0=<l0>/<field>_<t>s.png")
+    render: list[Annotated[str, AfterValidator(_check_field)]] = param(
+        [], unit="1", description=f"fields ({', '.join(FIELDS)}) rendered with pyvista for every snapshot and "
+        "embedded in report.md: <method>/l0=<l0>/render_<field>_<t>s.png and an animation render_<field>.gif")
+    animation: Literal["gif", "mp4", "none"] = param(
+        "gif", unit="1", description="format of the rendered animations (mp4 needs imageio-ffmpeg), or none")
 
 
 class ReferenceRun(_Strict):
@@ -401,6 +413,9 @@ def _study_model(registry: Registry) -> type[BaseModel]:
         time: Time = Field(description="time control")
         metrics: list[component("metric")] = Field(default_factory=list, description="quantities to sample")
         figures: Figures | None = Field(None, description="pictures of the particles at every snapshot")
+        output_formats: list[Literal["xdmf"]] = param(
+            [], unit="1", description="snapshot formats written besides VTU + PVD (always written): xdmf, one "
+            "XDMF/HDF5 time series per case (particles.xdmf + particles.h5; needs the extra xdmf)")
         reference_run: ReferenceRun | None = Field(
             None, description="a finer run of one method as the reference where no data exist")
 
@@ -480,6 +495,9 @@ def parse_study(data: dict, *, file: str, base_dir: Path, registry: Registry) ->
                  fluid=FluidSpec(m.fluid.density, m.fluid.rheology), methods=methods,
                  resolutions=tuple(m.resolutions), time=time, metrics=tuple(m.metrics), raw=data,
                  figures=tuple(dict.fromkeys(m.figures.fields)) if m.figures else (),
+                 render=tuple(dict.fromkeys(m.figures.render)) if m.figures else (),
+                 animation=None if m.figures and m.figures.animation == "none" else
+                 (m.figures.animation if m.figures else "gif"), xdmf="xdmf" in m.output_formats,
                  reference_run=(m.reference_run.method, m.reference_run.spacing) if m.reference_run else None)
 
 

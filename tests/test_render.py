@@ -18,7 +18,7 @@ from mpsph.output import SnapshotWriter, write_json
 def test_import_mpsph_leaves_the_heavy_libraries_alone():
     """``import mpsph`` (and its command line and runner) must not import pyvista, matplotlib or dask:
     they are optional extras and slow to import."""
-    code = ("import sys, mpsph, mpsph.cli, mpsph.runner, mpsph.render; "
+    code = ("import sys, mpsph, mpsph.cli, mpsph.runner, mpsph.render, mpsph.api; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & {'pyvista', 'vtk', 'matplotlib', 'dask', "
             "'distributed', 'imageio', 'h5py'}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
