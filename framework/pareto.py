@@ -37,9 +37,10 @@ def error_points(rows: list[dict[str, Any]], key: str) -> list[dict[str, Any]]:
              "pareto": bool(f)} for r, ti, ei, f in zip(usable, t, e, front)]
 
 
-def error_time_figure(rows: list[dict[str, Any]], key: str, path: Path) -> Path | None:
+def error_time_figure(rows: list[dict[str, Any]], key: str, path: Path, title: str = "") -> Path | None:
     """Log-log |error| (``key``) against wall time, a line per method through its resolutions (each
-    point labelled with its l0), the Pareto front drawn through and ringed; None if nothing to draw."""
+    point labelled with its l0), the Pareto front drawn through and ringed; None if nothing to draw.
+    ``title`` (e.g. the scene and fluid) is added to the figure's title."""
     points = error_points(rows, key)
     if not points or min(p["error"] for p in points) <= 0.0:
         return None
@@ -64,7 +65,7 @@ def error_time_figure(rows: list[dict[str, Any]], key: str, path: Path) -> Path 
     ax.set_yscale("log")
     ax.set_xlabel("wall time per case [s]")
     ax.set_ylabel(f"{key} [1]")
-    ax.set_title(f"error against run time: {key}")
+    ax.set_title(f"error against run time: {key}" + (f" ({title})" if title else ""))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -37,7 +37,11 @@ from .registry import Registry, default_registry
 from .store import case_config, case_key as config_key, load_outcome, save_outcome
 from .simulation import Method, Simulation
 from .state import KIND_NAMES, State
-from .study import MethodSpec, Study, load_study
+from .study import MethodSpec, Study, Variant, load_study, short_names, value_tag
+
+#: A case of a study: (variant name, method label, spacing l0 in m); the variant name is its folder
+#: under the output ("" for a study of one scene, one fluid and no sweep, :class:`mpsph.study.Variant`).
+Job = tuple[str, str, float]
 
 
 def build_method(spec: MethodSpec, registry: Registry) -> Method:
@@ -48,8 +52,28 @@ def build_method(spec: MethodSpec, registry: Registry) -> Method:
                   spec.wall_velocity)
 
 
-def case_key(method: str, spacing: float) -> str:
-    return f"{method}/l0={spacing:.6g}"
+def case_key(method: str, spacing: float, variant: str = "") -> str:
+    """A case's folder under the study's output, which names it in the summary: ``[<variant>/]<method>/l0=<l0>``."""
+    key = f"{method}/l0={spacing:.6g}"
+    return f"{variant}/{key}" if variant else key
+
+
+def variants(study: Study) -> tuple[Variant, ...]:
+    """The study's variants (scene x fluid x swept values), each with its own single-scene study; a
+    study of one scene, one fluid and no sweep is its own only variant (so that a study changed with
+    ``dataclasses.replace`` runs as changed)."""
+    if len(study.variants) > 1 or (study.variants and study.variants[0].name):
+        return study.variants
+    return (Variant("", study.scene.name, study.fluid.rheology.name, (), study),)
+
+
+def variant_of(study: Study, name: str) -> Variant:
+    """The variant of ``study`` with folder ``name``."""
+    return next(v for v in variants(study) if v.name == name)
+
+
+def job_name(job: Job) -> str:
+    return case_key(job[1], job[2], job[0])
 
 
 def _fields(state: State) -> dict[str, np.ndarray]:
@@ -78,6 +102,8 @@ class CaseOutcome:
     series: dict[str, np.ndarray]
     info: CaseInfo
     records: list[dict[float, dict[str, np.ndarray]]] = field(default_factory=list)
+    variant: str = ""
+    """the folder name of the case's variant (:class:`mpsph.study.Variant`)"""
 
     def info_for(self, index: int) -> CaseInfo:
         """The CaseInfo the study's metric number ``index`` sees: with its own records."""
@@ -107,23 +133,25 @@ def _info(study: Study, method_label: str, spacing: float, registry: Registry, s
 
 
 def stored_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry,
-                any_code: bool = False) -> CaseOutcome | None:
+                any_code: bool = False, variant: str = "") -> CaseOutcome | None:
     """The stored outcome of a case whose configuration has not changed, or None (``any_code``: whatever
-    version of the code computed it)."""
+    version of the code computed it); ``study`` is the variant's own (single-scene) study."""
     config = case_config(study, method_label, spacing, registry)
-    found = load_outcome(out / case_key(method_label, spacing), config, any_code)
+    found = load_outcome(out / case_key(method_label, spacing, variant), config, any_code)
     if found is None:
         return None
     row, series, records = found
-    return CaseOutcome(row, series, _info(study, method_label, spacing, registry), records)
+    return CaseOutcome(row, series, _info(study, method_label, spacing, registry), records, variant)
 
 
 def run_case(study: Study, method_label: str, spacing: float, out: Path, registry: Registry,
-             progress: Callable[[float, float, int], None] | None = None, figures: bool = True) -> CaseOutcome:
+             progress: Callable[[float, float, int], None] | None = None, figures: bool = True,
+             variant: str = "") -> CaseOutcome:
     """Run one method at one spacing l0 (m) and write its outputs under ``out``; ``figures=False``
-    skips the snapshot pictures the study asks for. The outcome is stored last (:mod:`mpsph.store`)."""
+    skips the snapshot pictures the study asks for. The outcome is stored last (:mod:`mpsph.store`).
+    ``study`` is a single-scene study (a variant's own, with its folder name ``variant``)."""
     spec = study.methods[method_label]
-    folder = out / case_key(method_label, spacing)
+    folder = out / case_key(method_label, spacing, variant)
     folder.mkdir(parents=True, exist_ok=True)
     config = case_config(study, method_label, spacing, registry)
     key = config_key(config)
@@ -149,7 +177,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
                      record_times=tuple(sorted(set().union(*wanted))), recorder=recorder,
                      policy=study.time.policy, dt_min=study.time.dt_min, on_limit=study.time.on_limit)
     counts = scene.counts()
-    meta = {"case": case_key(method_label, spacing), "study": study.name, "method": method_label,
+    meta = {"case": case_key(method_label, spacing, variant), "study": study.name, "method": method_label,
             "spacing": spacing, "dim": scene.dim, "stages": sim.stages, "status": "running",
             "components": {k: getattr(spec, k).label() for k in ("kernel", "operators", "pressure")}
             | {"free_surface": spec.free_surface.label() if spec.free_surface else None,
@@ -167,7 +195,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
         except Exception as exc:  # a metric that cannot evaluate a failed run must not hide the run
             values[f"{m.name}_error"] = f"{type(exc).__name__}: {exc}"
     n_total = sum(counts.values())
-    row = {"case": case_key(method_label, spacing), "method": method_label, "spacing": spacing,
+    row = {"case": case_key(method_label, spacing, variant), "method": method_label, "spacing": spacing,
            "particles": n_total, "fluid": counts["fluid"], "wall": counts["wall"], "dummy": counts["dummy"],
            "steps": result.steps, "wall_seconds": result.wall_seconds,
            "us_per_particle_step": 1e6 * result.wall_seconds / max(result.steps * n_total, 1),
@@ -186,7 +214,7 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     meta["key"] = key
     write_json(folder / "case.json", meta)
     save_outcome(folder, config, row, series, records)
-    return CaseOutcome(row, series, info, records)
+    return CaseOutcome(row, series, info, records, variant)
 
 
 @dataclass
@@ -206,7 +234,8 @@ class StudyResult:
 def run_study(study: Study | str | Path, out: str | Path | None = None, *, registry: Registry | None = None,
               quiet: bool = False, workers: int = 1, rerun: bool = False,
               scheduler: str | None = None) -> StudyResult:
-    """Run every method of a study at every resolution (coarse to fine) and write the report.
+    """Run every method of a study at every resolution (coarse to fine), on every scene, fluid and
+    combination of swept values it names, and write the report.
 
     Cases stored under their current configuration are not run again unless ``rerun``; the others
     run one after another (``workers = 1``), in that many processes, or on dask.distributed with
@@ -218,10 +247,11 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
     out = Path(out).resolve() if out is not None else study.output
     out.mkdir(parents=True, exist_ok=True)
     jobs = study_jobs(study)
-    done: dict[tuple[str, float], CaseOutcome] = {}
+    leaf = {v.name: v.study for v in variants(study)}
+    done: dict[Job, CaseOutcome] = {}
     if not rerun:
         for job in jobs:
-            stored = stored_case(study, *job, out, registry)
+            stored = stored_case(leaf[job[0]], job[1], job[2], out, registry, variant=job[0])
             if stored is not None:
                 done[job] = stored
     todo = [job for job in jobs if job not in done]
@@ -238,7 +268,7 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
     with StudyProgress(len(jobs), quiet=quiet) as bar:
         for job in jobs:
             if job in done:
-                bar.case(case_key(*job), study.time.end).done(done[job].row, stored=True)
+                bar.case(job_name(job), leaf[job[0]].time.end).done(done[job].row, stored=True)
         if scheduler is not None and todo:
             from .workers import run_on_dask
 
@@ -249,45 +279,88 @@ def run_study(study: Study | str | Path, out: str | Path | None = None, *, regis
             run_parallel(study, todo, out, workers, bar, plotting, finished, registry)
         else:
             for job in todo:
-                task = bar.case(case_key(*job), study.time.end)
-                finished(job, run_case(study, *job, out, registry, task.update, figures=plotting))
+                task = bar.case(job_name(job), leaf[job[0]].time.end)
+                finished(job, run_case(leaf[job[0]], job[1], job[2], out, registry, task.update, figures=plotting,
+                                       variant=job[0]))
                 task.done(done[job].row)
-    outcomes = against_reference(study, registry, [done[j] for j in jobs])
+    outcomes = labelled(study, against_reference(study, registry, [done[j] for j in jobs]))
     write_summary(out, [o.row for o in outcomes])
     return write_report(study, outcomes, out, registry, plotting)
 
 
-def study_jobs(study: Study) -> list[tuple[str, float]]:
-    """The (method, spacing) of every case: each method at each resolution, coarse to fine, and the
-    reference run last if the study has one (and it is not among them already)."""
-    jobs = [(m, s) for m in study.methods for s in sorted(study.resolutions, reverse=True)]
-    if study.reference_run is not None and tuple(study.reference_run) not in jobs:
-        jobs.append(tuple(study.reference_run))
+def study_jobs(study: Study) -> list[Job]:
+    """The (variant, method, spacing) of every case: for each variant (scene, fluid, swept values), each
+    of its methods at each of its resolutions, coarse to fine, and its reference run last if it has one
+    (and it is not among them already)."""
+    jobs: list[Job] = []
+    for v in variants(study):
+        mine = [(v.name, m, s) for m in v.study.methods for s in sorted(v.study.resolutions, reverse=True)]
+        ref = v.study.reference_run
+        if ref is not None and (v.name, *ref) not in mine:
+            mine.append((v.name, *ref))
+        jobs += mine
     return jobs
 
 
+def job_info(study: Study, job: Job, registry: Registry) -> CaseInfo:
+    """The CaseInfo of a job of ``study`` (its variant's scene, fluid and time)."""
+    return _info(variant_of(study, job[0]).study, job[1], job[2], registry)
+
+
+def labelled(study: Study, outcomes: list[CaseOutcome]) -> list[CaseOutcome]:
+    """The outcomes with the columns that say which scene, fluid and swept values each case had
+    (:meth:`mpsph.study.Variant.columns`) after ``case``; the stored outcomes are unchanged."""
+    columns = {v.name: v.columns() for v in variants(study)}
+    return [dataclasses.replace(o, row={"case": o.row["case"]} | columns[o.variant] | o.row) for o in outcomes]
+
+
 def against_reference(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> list[CaseOutcome]:
-    """With a reference run: every other case's errors against it from the metrics without data of their
-    own (:meth:`mpsph.Metric.against_run`), and the rows flagged (``reference``: the run measured against;
-    the reference's own row has ``reference_run`` True). Returns new outcomes; stored ones are unchanged."""
-    if study.reference_run is None:
-        return outcomes
-    ref_key = case_key(*study.reference_run)
-    ref = next((o for o in outcomes if o.row["case"] == ref_key), None)
-    metrics = [spec.create(registry) for spec in study.metrics]
-    result = []
-    for o in outcomes:
-        row = dict(o.row)
-        if o is ref:
-            row["reference_run"] = True
-        elif ref is not None and ref.row["status"] == "finished" and o.row["status"] == "finished":
-            for index, metric in enumerate(metrics):
-                values = metric.against_run(o.series, o.info_for(index), ref.series, ref.info_for(index))
-                if values:
-                    row.update(values)
-                    row[f"{metric.name}_reference"] = f"run {ref_key}"
-        result.append(dataclasses.replace(o, row=row))
-    return result
+    """With a reference run: every other case of its variant gets its errors against it from the metrics
+    without data of their own (:meth:`mpsph.Metric.against_run`), and the rows flagged (``reference``: the
+    run measured against; the reference's own row has ``reference_run`` True). Returns new outcomes;
+    stored ones are unchanged."""
+    result = {id(o): o for o in outcomes}
+    for v in variants(study):
+        if v.study.reference_run is None:
+            continue
+        ref_key = case_key(*v.study.reference_run, v.name)
+        mine = [o for o in outcomes if o.variant == v.name]
+        ref = next((o for o in mine if o.row["case"] == ref_key), None)
+        metrics = [spec.create(registry) for spec in v.study.metrics]
+        for o in mine:
+            row = dict(o.row)
+            if o is ref:
+                row["reference_run"] = True
+            elif ref is not None and ref.row["status"] == "finished" and o.row["status"] == "finished":
+                for index, metric in enumerate(metrics):
+                    values = metric.against_run(o.series, o.info_for(index), ref.series, ref.info_for(index))
+                    if values:
+                        row.update(values)
+                        row[f"{metric.name}_reference"] = f"run {ref_key}"
+            result[id(o)] = dataclasses.replace(o, row=row)
+    return [result[id(o)] for o in outcomes]
+
+
+def _groups(study: Study) -> list[tuple[str, list[Variant]]]:
+    """The variants by scene and fluid (a figure each): (the group's name, "" for a study of one scene
+    and one fluid, or scene/fluid as far as the study has several; its variants)."""
+    several = (len({v.scene for v in variants(study)}) > 1, len({v.fluid for v in variants(study)}) > 1)
+    groups: dict[str, list[Variant]] = {}
+    for v in variants(study):
+        name = "/".join(p for p, on in ((v.scene, several[0]), (v.fluid, several[1])) if on)
+        groups.setdefault(name, []).append(v)
+    return list(groups.items())
+
+
+def _line(v: Variant, method: str) -> str:
+    """The legend label of a method on a variant: the method, with the swept values if any."""
+    sweep = ",".join(f"{k}={val}" for k, val in zip(short_names([p for p, _ in v.swept]).values(),
+                                                    (value_tag(val) for _, val in v.swept)))
+    return f"{method} [{sweep}]" if sweep else method
+
+
+def _suffix(group: str) -> str:
+    return f"_{group.replace('/', '_')}" if group else ""
 
 
 def _derived_outputs(study: Study, rows: list[dict], out: Path) -> str:
@@ -316,26 +389,33 @@ def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry:
     comparison = _compare(study, registry, outcomes)
     write_json(out / "comparison.json", comparison)
     figures = _plot(study, registry, outcomes, out) if plotting else []
-    tradeoffs = _tradeoffs(study, registry, rows, out, plotting)
+    tradeoffs = _tradeoffs(study, registry, outcomes, out, plotting)
     report = _report(study, rows, comparison, figures, out, tradeoffs) + _derived_outputs(study, rows, out)
     atomic_write_text(out / "report.md", report)
     return StudyResult(rows, comparison, out, figures + [t["figure"] for t in tradeoffs if t["figure"]])
 
 
-def _tradeoffs(study: Study, registry: Registry, rows: list[dict], out: Path, plotting: bool) -> list[dict]:
-    """Per error key of the study's metrics: the cases' (time, error) points, the Pareto front and its figure."""
+def _tradeoffs(study: Study, registry: Registry, outcomes: list[CaseOutcome], out: Path,
+               plotting: bool) -> list[dict]:
+    """Per scene and fluid and per error key of their metrics: the cases' (time, error) points (a line per
+    method and swept values), the Pareto front and its figure."""
     from .pareto import error_points, error_time_figure
 
     result = []
-    for spec in study.metrics:
-        for key in registry.get("metric", spec.name).errors:
+    for group, members in _groups(study):
+        names = {v.name: v for v in members}
+        rows = [o.row | {"method": _line(names[o.variant], o.row["method"])} for o in outcomes if o.variant in names]
+        keys = dict.fromkeys(key for v in members for spec in v.study.metrics
+                             for key in registry.get("metric", spec.name).errors)
+        for key in keys:
             points = error_points(rows, key)
             if not points:
                 continue
             figure = None
             if plotting and min(p["error"] for p in points) > 0.0:
-                figure = _atomic(out / f"error_vs_time_{key}.png", lambda tmp: error_time_figure(rows, key, tmp))
-            result.append({"key": key, "points": points, "figure": figure})
+                figure = _atomic(out / f"error_vs_time_{key}{_suffix(group)}.png",
+                                 lambda tmp: error_time_figure(rows, key, tmp, title=group))
+            result.append({"key": key, "group": group, "points": points, "figure": figure})
     return result
 
 
@@ -348,41 +428,59 @@ def report_study(study: Study | str | Path, out: str | Path | None = None, *,
         study = load_study(study, registry)
     out = Path(out).resolve() if out is not None else study.output
     outcomes, missing = [], []
-    for m, s in study_jobs(study):
-        stored = stored_case(study, m, s, out, registry, any_code=True)
-        (outcomes.append(stored) if stored is not None else missing.append(case_key(m, s)))
+    for job in study_jobs(study):
+        stored = stored_case(variant_of(study, job[0]).study, job[1], job[2], out, registry, any_code=True,
+                             variant=job[0])
+        (outcomes.append(stored) if stored is not None else missing.append(job_name(job)))
     if missing:
         from .errors import MpsphError
 
         raise MpsphError(f"{out}: no stored result for {', '.join(missing)} under the study's present configuration "
                          f"(run it: mpsph run {study.path})")
-    outcomes = against_reference(study, registry, outcomes)
+    outcomes = labelled(study, against_reference(study, registry, outcomes))
     write_summary(out, [o.row for o in outcomes])
     return write_report(study, outcomes, out, registry, snapshot_figures.available())
 
 
 def _compare(study: Study, registry: Registry, outcomes: list[CaseOutcome]) -> dict[str, Any]:
+    """Per method (``<variant>/<method>`` in a study of several variants): the metrics' cross-resolution
+    numbers, and ``observed_order``: per error key, the observed order of accuracy over the resolutions
+    (:func:`mpsph.convergence.observed_order`; the reference run has no error and is left out)."""
+    from .convergence import observed_order
+
     comparison: dict[str, Any] = {}
-    for index, spec in enumerate(study.metrics):
-        metric = spec.create(registry)
-        for method in study.methods:
-            cases = [{"spacing": o.info.spacing, "series": o.series, "info": o.info_for(index)} for o in outcomes
-                     if o.info.method == method and o.row["status"] == "finished"]
-            if len(cases) >= 2:
-                comparison.setdefault(method, {}).update(metric.compare(cases))
+    for v in variants(study):
+        for method in v.study.methods:
+            mine = [o for o in outcomes if o.variant == v.name and o.info.method == method
+                    and o.row["status"] == "finished"]
+            name = f"{v.name}/{method}" if v.name else method
+            for index, spec in enumerate(v.study.metrics):
+                metric = spec.create(registry)
+                cases = [{"spacing": o.info.spacing, "series": o.series, "info": o.info_for(index)} for o in mine]
+                if len(cases) >= 2:
+                    comparison.setdefault(name, {}).update(metric.compare(cases))
+                for key in metric.errors:
+                    points = [(o.info.spacing, o.row[key]) for o in mine if isinstance(o.row.get(key), (int, float))]
+                    found = observed_order(*zip(*points)) if len(points) >= 2 else None
+                    if found is not None:
+                        comparison.setdefault(name, {}).setdefault("observed_order", {})[key] = found
     return comparison
 
 
 def _plot(study: Study, registry: Registry, outcomes: list[CaseOutcome], out: Path) -> list[Path]:
-    """One figure per metric, each with every case of the study (all methods, all resolutions)."""
+    """One figure per metric and per scene and fluid, each with every case of them (all methods,
+    resolutions and swept values)."""
     figures = []
     drawn = [o for o in outcomes if len(o.series.get("t", ())) > 1]
-    for index, spec in enumerate(study.metrics):
-        cases = [{"method": o.info.method, "spacing": o.info.spacing, "series": o.series, "info": o.info_for(index)}
-                 for o in drawn]
-        path = spec.create(registry).plot(cases, out / f"{spec.name}.png")
-        if path is not None:
-            figures.append(Path(path))
+    for group, members in _groups(study):
+        names = {v.name: v for v in members}
+        mine = [o for o in drawn if o.variant in names]
+        for index, spec in enumerate(members[0].study.metrics):
+            cases = [{"method": _line(names[o.variant], o.info.method), "spacing": o.info.spacing, "series": o.series,
+                      "info": o.info_for(index)} for o in mine]
+            path = spec.create(registry).plot(cases, out / f"{spec.name}{_suffix(group)}.png")
+            if path is not None:
+                figures.append(Path(path))
     return figures
 
 
@@ -392,9 +490,26 @@ def _fmt(v: Any) -> str:
     return "" if v is None else str(v)
 
 
+def _orders_table(comparison: dict) -> list[str]:
+    """The observed orders of accuracy as a markdown table (one row per method and error key)."""
+    rows = [(name, key, found) for name, values in comparison.items()
+            for key, found in values.get("observed_order", {}).items()]
+    if not rows:
+        return []
+    lines = ["", "## Observed order of accuracy", "",
+             "Least-squares slope p of log|error| against log l0 (error ~ C l0^p) over the finished resolutions, "
+             "and the order of each neighbouring pair, coarse to fine (mpsph.convergence).", "",
+             "| case | error | l0 [m] | error values | order p | r^2 | pairwise orders |", "|---|---|---|---|---|---|---|"]
+    for name, key, f in rows:
+        lines.append(f"| {name} | {key} | {', '.join(f'{h:.4g}' for h in f['spacings'])} | "
+                     f"{', '.join(f'{e:.3g}' for e in f['errors'])} | {f['order']:.2f} | {f['r2']:.3f} | "
+                     f"{', '.join(f'{p:.2f}' for p in f['pairwise'])} |")
+    return lines
+
+
 def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path], out: Path,
             tradeoffs: list[dict] = ()) -> str:
-    scalar_keys = [k for k in rows[0] if k not in ("case", "diagnosis") and all(
+    scalar_keys = [k for k in dict.fromkeys(k for r in rows for k in r) if k not in ("case", "diagnosis") and all(
         isinstance(r.get(k), (int, float, str, type(None))) for r in rows)] if rows else []
     lines = [f"# {study.name}", "", study.description or "", "",
              f"Study file: `{study.path}`  ", f"Written {time.strftime('%Y-%m-%d %H:%M:%S')}", "",
@@ -403,14 +518,15 @@ def _report(study: Study, rows: list[dict], comparison: dict, figures: list[Path
     failed = [r for r in rows if r["status"] != "finished"]
     if failed:
         lines += ["", "## Failed cases", ""] + [f"- `{r['case']}`: {r['diagnosis']}" for r in failed]
-    if comparison:
+    lines += _orders_table(comparison)
+    listed = [(method, k, v) for method, values in comparison.items() for k, v in values.items() if k != "observed_order"]
+    if listed:
         lines += ["", "## Across resolutions", ""]
-        for method, values in comparison.items():
-            for k, v in values.items():
-                lines.append(f"- {method}: `{k}` = {v if not isinstance(v, float) else f'{v:.4g}'}")
+        for method, k, v in listed:
+            lines.append(f"- {method}: `{k}` = {v if not isinstance(v, float) else f'{v:.4g}'}")
     for t in tradeoffs:
         refs = sorted({r[k] for r in rows for k in r if k.endswith("_reference") and isinstance(r[k], str)})
-        lines += ["", f"## Error against run time: `{t['key']}`", ""]
+        lines += ["", f"## Error against run time: `{t['key']}`" + (f" ({t['group']})" if t["group"] else ""), ""]
         if refs:
             lines += [f"Reference: the {', '.join(refs)} of this study (no reference data exist for these errors; "
                       "the reference run is itself left out).", ""]

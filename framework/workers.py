@@ -27,12 +27,12 @@ def _initialise(threads: int, progress_queue: Any) -> None:
     _progress_queue = progress_queue
 
 
-def _run_job(study, method: str, spacing: float, out: str, figures: bool):
+def _run_job(study, job: tuple[str, str, float], out: str, figures: bool):
     from .registry import default_registry
-    from .runner import case_key, run_case
+    from .runner import job_name, run_case, variant_of
 
     registry = default_registry()
-    name, last = case_key(method, spacing), [0.0]
+    name, last = job_name(job), [0.0]
 
     def progress(t: float, end: float, steps: int) -> None:
         now = time.perf_counter()
@@ -40,22 +40,24 @@ def _run_job(study, method: str, spacing: float, out: str, figures: bool):
             last[0] = now
             _progress_queue.put((name, t, end, steps))
 
-    outcome = run_case(study, method, spacing, Path(out), registry, progress, figures=figures)
+    variant, method, spacing = job
+    outcome = run_case(variant_of(study, variant).study, method, spacing, Path(out), registry, progress,
+                       figures=figures, variant=variant)
     return outcome.row, outcome.series, outcome.records
 
 
-def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, bar, figures: bool,
-                 finished: Callable[[tuple[str, float], Any], None], registry) -> None:
-    """Run ``jobs`` (method, spacing) in ``workers`` processes; ``finished(job, outcome)`` as each ends."""
-    from .runner import CaseOutcome, _info, case_key
+def run_parallel(study, jobs: list[tuple[str, str, float]], out: Path, workers: int, bar, figures: bool,
+                 finished: Callable[[tuple[str, str, float], Any], None], registry) -> None:
+    """Run ``jobs`` (variant, method, spacing) in ``workers`` processes; ``finished(job, outcome)`` as each ends."""
+    from .runner import CaseOutcome, job_info, job_name, variant_of
 
-    jobs = sorted(jobs, key=lambda job: job[1])  # finest (longest) first, so no long case starts last
+    jobs = sorted(jobs, key=lambda job: job[-1])  # finest (longest) first, so no long case starts last
     workers = max(1, min(workers, len(jobs)))
     threads = max(1, (os.cpu_count() or 1) // workers)
     context = multiprocessing.get_context("spawn")
     with context.Manager() as manager:
         messages = manager.Queue()
-        tasks = {case_key(*job): bar.case(case_key(*job), study.time.end) for job in jobs}
+        tasks = {job_name(job): bar.case(job_name(job), variant_of(study, job[0]).study.time.end) for job in jobs}
         stop = threading.Event()
 
         def draw() -> None:
@@ -72,13 +74,13 @@ def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, 
         drawer.start()
         pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_initialise, initargs=(threads, messages))
         try:
-            futures = {pool.submit(_run_job, study, m, s, str(out), figures): (m, s) for m, s in jobs}
+            futures = {pool.submit(_run_job, study, job, str(out), figures): job for job in jobs}
             for future in as_completed(futures):
                 job = futures[future]
                 row, series, records = future.result()
-                outcome = CaseOutcome(row, series, _info(study, *job, registry), records)
+                outcome = CaseOutcome(row, series, job_info(study, job, registry), records, job[0])
                 finished(job, outcome)
-                tasks[case_key(*job)].done(row)
+                tasks[job_name(job)].done(row)
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             raise
@@ -88,8 +90,8 @@ def run_parallel(study, jobs: list[tuple[str, float]], out: Path, workers: int, 
             drawer.join(timeout=1.0)
 
 
-def run_on_dask(study, jobs: list[tuple[str, float]], out: Path, scheduler: str, workers: int, bar, figures: bool,
-                finished: Callable[[tuple[str, float], Any], None], registry) -> None:
+def run_on_dask(study, jobs: list[tuple[str, str, float]], out: Path, scheduler: str, workers: int, bar,
+                figures: bool, finished: Callable[[tuple[str, str, float], Any], None], registry) -> None:
     """Run ``jobs`` on dask.distributed: a LocalCluster of ``workers`` processes (one thread each) when
     ``scheduler`` is "local", else the cluster at that address (``tcp://host:8786``). The workers
     need mpsph and the study's plugins installed and ``out`` on a file system they share with this
@@ -100,7 +102,7 @@ def run_on_dask(study, jobs: list[tuple[str, float]], out: Path, scheduler: str,
         from .errors import MpsphError
 
         raise MpsphError("a dask scheduler needs dask.distributed: pip install 'mpsph[cluster]'") from None
-    from .runner import CaseOutcome, _info, case_key
+    from .runner import CaseOutcome, job_info, job_name, variant_of
 
     cluster = None
     if scheduler == "local":
@@ -109,16 +111,16 @@ def run_on_dask(study, jobs: list[tuple[str, float]], out: Path, scheduler: str,
         client = Client(cluster)
     else:
         client = Client(scheduler)
-    jobs = sorted(jobs, key=lambda job: job[1])  # finest (longest) first
-    tasks = {case_key(*job): bar.case(case_key(*job), study.time.end) for job in jobs}
+    jobs = sorted(jobs, key=lambda job: job[-1])  # finest (longest) first
+    tasks = {job_name(job): bar.case(job_name(job), variant_of(study, job[0]).study.time.end) for job in jobs}
     try:
-        futures = {client.submit(_run_job, study, m, s, str(out), figures, pure=False, key=f"mpsph-{case_key(m, s)}"):
-                   (m, s) for m, s in jobs}
+        futures = {client.submit(_run_job, study, job, str(out), figures, pure=False, key=f"mpsph-{job_name(job)}"):
+                   job for job in jobs}
         for future in dask_completed(list(futures)):
             job = futures[future]
             row, series, records = future.result()
-            finished(job, CaseOutcome(row, series, _info(study, *job, registry), records))
-            tasks[case_key(*job)].done(row)
+            finished(job, CaseOutcome(row, series, job_info(study, job, registry), records, job[0]))
+            tasks[job_name(job)].done(row)
     finally:
         client.close()
         if cluster is not None:
