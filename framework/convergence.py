@@ -1,0 +1,42 @@
+"""The observed order of accuracy of a method from its errors at several resolutions.
+
+If the error behaves as e = C l0^p, then log e = log C + p log l0: the observed order p is the
+least-squares slope of log e against log l0 over the resolutions, and each pair of neighbouring
+resolutions gives its own p_i = log(e_i / e_(i+1)) / log(l0_i / l0_(i+1)) (Roache 1998,
+"Verification and Validation in Computational Science and Engineering", ch. 5). Pairwise orders
+that fall as l0 shrinks show an error that stalls (a floor: time-stepping, regularisation, the
+steady state not yet reached, or a discretisation error that does not vanish with l0).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def observed_order(spacings, errors) -> dict[str, Any] | None:
+    """The observed order of errors ``errors`` (magnitudes taken) at spacings ``spacings`` (m).
+
+    Returns None with fewer than two usable points (finite, positive error and spacing, distinct
+    spacings); otherwise ``order`` (least-squares slope of log|e| on log l0), ``constant`` (C of
+    e = C l0^p, in the error's unit per m^p), ``r2`` (coefficient of determination of the fit), and,
+    sorted coarse to fine, ``spacings``, ``errors`` and ``pairwise`` (the order of each neighbouring
+    pair, one fewer than the points).
+    """
+    h = np.asarray(spacings, dtype=float)
+    e = np.abs(np.asarray(errors, dtype=float))
+    ok = np.isfinite(h) & np.isfinite(e) & (h > 0) & (e > 0)
+    h, e = h[ok], e[ok]
+    order = np.argsort(-h, kind="stable")
+    h, e = h[order], e[order]
+    if np.unique(h).size < 2:
+        return None
+    x, y = np.log(h), np.log(e)
+    slope, intercept = np.polyfit(x, y, 1)
+    residual = y - (slope * x + intercept)
+    spread = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(residual ** 2)) / spread if spread > 0 else 1.0
+    pairwise = [float(np.log(e[i] / e[i + 1]) / np.log(h[i] / h[i + 1])) if h[i] != h[i + 1] else float("nan")
+                for i in range(h.size - 1)]
+    return {"order": float(slope), "constant": float(np.exp(intercept)), "r2": r2,
+            "spacings": h.tolist(), "errors": e.tolist(), "pairwise": pairwise}
