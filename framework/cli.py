@@ -112,6 +112,11 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
+    if args.markdown:
+        from .study_format import study_format_markdown
+
+        sys.stdout.write(study_format_markdown(_registry()))
+        return EXIT_OK
     from .study import study_schema
 
     print(json.dumps(study_schema(_registry()), indent=2))
@@ -179,6 +184,8 @@ def parser() -> argparse.ArgumentParser:
     ren.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
     ren.set_defaults(func=_cmd_render)
     sch = sub.add_parser("schema", help="print the JSON Schema of study files for the installed plugins")
+    sch.add_argument("--markdown", action="store_true",
+                     help="the study format as a Markdown page instead (docs/study_format.md is generated so)")
     sch.set_defaults(func=_cmd_schema)
     return p
 
