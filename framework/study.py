@@ -462,7 +462,23 @@ def _names(value: Any) -> tuple[str, ...] | None:
 _Names = Annotated[Any, PlainValidator(_names, json_schema_input_type=str | list[str] | None)]
 
 
+_MODELS: dict[tuple, type[BaseModel]] = {}
+
+
 def _study_model(registry: Registry) -> type[BaseModel]:
+    """The pydantic model of a study file with the components of ``registry`` (built once per set of
+    component classes: building it takes a good fraction of a second)."""
+    from .components import KINDS
+
+    signature = tuple((kind, tuple(sorted(registry.components(kind).items()))) for kind in KINDS)
+    if signature not in _MODELS:
+        if len(_MODELS) >= 16:
+            _MODELS.clear()
+        _MODELS[signature] = _build_study_model(registry)
+    return _MODELS[signature]
+
+
+def _build_study_model(registry: Registry) -> type[BaseModel]:
     """The pydantic model of a study file with the components of ``registry``."""
     def component(kind: str, optional: bool = False) -> Any:
         return _component_field(registry, kind, optional)
