@@ -1,7 +1,12 @@
 """The ``mpsph`` command line.
 
-Exit codes: 0 success; 1 a case of the study failed (the others ran, see the summary);
-2 bad input (study file, plugin name, arguments); 3 a plugin failed to load.
+Exit codes (:data:`EXIT_CODES`): 0 success; 1 a case of the study failed (the others ran, see the
+summary); 2 bad input (study file, plugin or field name, arguments, a folder without a run);
+3 a plugin failed to load; 130 interrupted (Ctrl-C; finished cases are stored).
+
+``-q/--quiet`` and ``-v/--verbose`` are accepted before or after the subcommand: quiet prints only
+errors (and what was asked for: ``plugins``, ``schema``), verbose adds each case's stages, time per
+stage, solver statistics and where its outputs are.
 """
 from __future__ import annotations
 
@@ -12,7 +17,11 @@ from pathlib import Path
 
 from .errors import MpsphError, PluginError, StudyError
 
-EXIT_OK, EXIT_CASE_FAILED, EXIT_BAD_INPUT, EXIT_PLUGIN = 0, 1, 2, 3
+EXIT_OK, EXIT_CASE_FAILED, EXIT_BAD_INPUT, EXIT_PLUGIN, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: What each exit code means (the epilog of ``mpsph --help`` and the README list the same).
+EXIT_CODES = {EXIT_OK: "success", EXIT_CASE_FAILED: "a case failed (the others ran; see the summary)",
+              EXIT_BAD_INPUT: "bad input: study file, plugin or field name, arguments, a folder without a run",
+              EXIT_PLUGIN: "a plugin failed to load", EXIT_INTERRUPTED: "interrupted (finished cases are stored)"}
 
 
 def _registry():
@@ -26,10 +35,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .study import load_study
 
     study = load_study(args.study, _registry())
+    if args.verbose:
+        _describe(study)
     result = run_study(study, args.out, quiet=args.quiet, workers=args.workers, rerun=args.rerun,
                        scheduler=args.scheduler)
     if not args.quiet:
         _print_rows(result.rows)
+        if args.verbose:
+            _case_details(result.out, result.rows)
         print(f"results: {result.out}  (summary.json, summary.csv, report.md, *.png; "
               f"open <method>/l0=*/particles.pvd in ParaView)")
     for row in result.failed:
@@ -43,6 +56,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
     result = report_study(args.study, args.out, registry=_registry())
     if not args.quiet:
         _print_rows(result.rows)
+        if args.verbose:
+            _case_details(result.out, result.rows)
+            for fig in result.figures:
+                print(f"figure: {fig}")
         print(f"report: {result.out / 'report.md'}")
     return EXIT_CASE_FAILED if result.failed else EXIT_OK
 
@@ -68,6 +85,40 @@ def _print_rows(rows: list[dict]) -> None:
     Console().print(table)
 
 
+def _describe(study) -> None:
+    """Verbose: the methods of a study with their components and radii, and the output folder."""
+    print(f"study '{study.name}' ({study.path}), output {study.output}")
+    for label, m in study.methods.items():
+        parts = [f"{k}={getattr(m, k).label()}" for k in ("kernel", "operators", "pressure")]
+        parts.append(f"free_surface={m.free_surface.label() if m.free_surface else None}")
+        radii = ", ".join(f"{k} {v:g}" for k, v in m.radii.items())
+        print(f"  method {label}: {', '.join(parts)}; re/l0: {radii}; viscous {m.viscous_step}, walls {m.wall_velocity}")
+    print(f"  resolutions (l0, m): {', '.join(f'{r:g}' for r in study.resolutions)}; time: end {study.time.end:g} s, "
+          f"dt {study.time.dt:g} s, snapshots {', '.join(f'{t:g}' for t in study.time.snapshots)} s")
+
+
+def _case_details(out: Path, rows: list[dict]) -> None:
+    """Verbose: per case the stages that ran with their seconds, the solver statistics and its folder."""
+    for row in rows:
+        folder = out / row["case"]
+        try:
+            meta = json.loads((folder / "case.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            meta = {}
+        print(f"{row['case']}: {row['status']}, {row.get('steps')} steps, {row.get('wall_seconds', 0):.3g} s wall")
+        seconds = meta.get("stage_seconds") or {}
+        if meta.get("stages"):
+            print(f"  stages: {', '.join(meta['stages'])}")
+        if seconds:
+            print("  seconds by stage: " + ", ".join(f"{k} {v:.3g}" for k, v in seconds.items()))
+        if meta.get("solver"):
+            print("  solver: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in meta["solver"].items()))
+        if row.get("diagnosis"):
+            print(f"  diagnosis: {row['diagnosis']}")
+        print(f"  outputs: {folder}")
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .study import load_study
 
@@ -77,9 +128,35 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     cases = len(study_jobs(study))
     ref = (f" + the reference run {study.reference_run[0]} at l0 = {study.reference_run[1]:g} m"
            if cases > len(study.methods) * len(study.resolutions) else "")
-    print(f"{args.study}: valid study '{study.name}': {len(study.methods)} method(s) x "
-          f"{len(study.resolutions)} resolution(s){ref} = {cases} case(s), output {study.output}")
+    if not args.quiet:
+        print(f"{args.study}: valid study '{study.name}': {len(study.methods)} method(s) x "
+              f"{len(study.resolutions)} resolution(s){ref} = {cases} case(s), output {study.output}")
+    if args.verbose:
+        _describe(study)
     return EXIT_OK
+
+
+def _version(distribution: str | None) -> str | None:
+    from importlib import metadata
+
+    try:
+        return metadata.version(distribution) if distribution else None
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _distribution(distribution: str | None) -> str:
+    """``mpsph-example 0.1.0``, or how a plugin without a distribution came in."""
+    if not distribution:
+        return "registered in code"
+    version = _version(distribution)
+    return f"{distribution} {version}" if version else distribution
+
+
+def _module_file(module: str) -> str | None:
+    """Where a plugin module's source is (without importing anything new: it is loaded already)."""
+    mod = sys.modules.get(module)
+    return getattr(mod, "__file__", None)
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
@@ -88,6 +165,7 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     reg = _registry()
     if args.json:
         out = {"plugins": [{"name": p.name, "module": p.module, "distribution": p.distribution,
+                            "version": _version(p.distribution), "file": _module_file(p.module),
                             "builtin": p.builtin, "components": [list(c) for c in p.components]} for p in reg.plugins()],
                "blocked": list(reg.blocked),
                "components": {kind: {name: {"plugin": reg.origin(kind, name),
@@ -97,8 +175,8 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2, default=str))
         return EXIT_OK
     for p in reg.plugins():
-        origin = "built-in" if p.builtin else f"third-party ({p.distribution or 'registered in code'})"
-        print(f"{p.name}  [{origin}]  {p.module}")
+        origin = "built-in" if p.builtin else f"third-party ({_distribution(p.distribution)})"
+        print(f"{p.name}  [{origin}]  {p.module}" + (f"  {_module_file(p.module)}" if args.verbose else ""))
     if reg.blocked:
         print(f"blocked: {', '.join(reg.blocked)}")
     for kind in KINDS:
@@ -135,42 +213,78 @@ def _cmd_render(args: argparse.Namespace) -> int:
             n = sum(len(v) for v in r.pngs.values())
             anims = ", ".join(p.name for p in r.animations.values())
             print(f"{case}: {n} PNG(s){', ' + anims if anims else ''}")
+        if args.verbose:
+            for path in [*(q for v in r.pngs.values() for q in v), *r.animations.values()]:
+                print(f"  {path}")
     return EXIT_OK
 
 
+def _verbosity(p: argparse.ArgumentParser, top: bool) -> None:
+    """-q/--quiet and -v/--verbose, on the main parser (defaults) and on every subcommand (which only
+    override when given, so both places work: ``mpsph -v run S`` and ``mpsph run S -v``)."""
+    extra = {} if top else {"default": argparse.SUPPRESS}
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--quiet", "-q", action="store_true", help="print only errors (and what was asked for)", **extra)
+    group.add_argument("--verbose", "-v", action="store_true", help="also print each case's stages, seconds per "
+                       "stage, solver statistics and output folder; the methods of a study", **extra)
+
+
+EPILOG = ("exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
+          + "\n\nenvironment:\n  MPSPH_BLOCK_PLUGINS=name1,name2   do not load these plugin entry points"
+          "\n\nmpsph COMMAND --help shows the options of one command.")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mpsph", description="Compare particle methods (MPS, SPH-kernel MPS, "
-                                "ISPH) on free-surface flows: run YAML studies, list plugins.",
-                                epilog="exit codes: 0 ok, 1 a case failed, 2 bad input, 3 a plugin failed to load")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    run = sub.add_parser("run", help="run a study: every method at every resolution")
+    formatter = argparse.RawDescriptionHelpFormatter
+    p = argparse.ArgumentParser(
+        prog="mpsph", formatter_class=formatter, epilog=EPILOG,
+        description="Compare particle methods (classic MPS, the SPH-kernel MPS of Xiang & Chen 2012, ISPH) on "
+                    "free-surface flows: run YAML studies, rebuild their reports, render their snapshots, list the "
+                    "installed plugins and the study schema.")
+    p.add_argument("--version", action="version", version=f"mpsph {_package_version()}")
+    _verbosity(p, top=True)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           help="what to do (mpsph COMMAND --help for its options)")
+
+    def command(name: str, help: str, description: str, func) -> argparse.ArgumentParser:
+        c = sub.add_parser(name, help=help, description=description, epilog=EPILOG, formatter_class=formatter)
+        c.set_defaults(func=func)
+        _verbosity(c, top=False)
+        return c
+
+    run = command("run", "run a study: every method at every resolution",
+                  "Run every method of a study at every resolution; cases stored under their present "
+                  "configuration are reused. Writes summary.json/csv, comparison.json, report.md and figures to "
+                  "the output folder, and per case <method>/l0=<spacing>/ the snapshots (particles.pvd + VTU), "
+                  "series.csv and case.json. A terminal shows the progress of every case.", _cmd_run)
     run.add_argument("study", type=Path, help="the study file (YAML)")
-    run.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output')")
+    run.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output', "
+                     "or results/<name> next to the study file)")
     run.add_argument("--workers", "-j", type=_workers, default=1,
                      help="cases run in this many processes at once (default 1)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the cases on dask.distributed: 'local' (a LocalCluster of --workers processes) "
-                          "or a scheduler address such as tcp://host:8786")
+                          "or a scheduler address such as tcp://host:8786 (extra 'cluster')")
     run.add_argument("--rerun", action="store_true",
                      help="run every case again, even those stored under their present configuration")
-    run.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
-    run.set_defaults(func=_cmd_run)
-    rep = sub.add_parser("report", help="rebuild a study's report (report.md, figures, summary) from its stored cases")
+
+    rep = command("report", "rebuild a study's report (report.md, figures, summary) from its stored cases",
+                  "Rebuild report.md, the figures, comparison.json and the summary from the stored cases of a "
+                  "study (none is run; any version of the code may have computed them). A case not stored "
+                  "under the study's present settings is an error (exit 2).", _cmd_report)
     rep.add_argument("study", type=Path, help="the study file (YAML)")
     rep.add_argument("--out", type=Path, default=None, help="output folder (default: the study's 'output')")
-    rep.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
-    rep.set_defaults(func=_cmd_report)
-    val = sub.add_parser("validate", help="check a study file against the installed plugins without running it")
+
+    val = command("validate", "check a study file against the installed plugins without running it",
+                  "Validate a study file against the installed plugins (every key, component name and "
+                  "parameter) and count its cases; nothing is run or written.", _cmd_validate)
     val.add_argument("study", type=Path, help="the study file (YAML)")
-    val.set_defaults(func=_cmd_validate)
-    plg = sub.add_parser("plugins", help="list plugins, their components, parameters, units and defaults")
-    plg.add_argument("--json", action="store_true", help="machine-readable output")
-    plg.set_defaults(func=_cmd_plugins)
-    ren = sub.add_parser("render", help="draw PNG snapshots and an animation of a run with pyvista, off-screen",
-                         description="Draw every snapshot of a run as render_<field>_<t>s.png (fluid coloured by the "
-                         "field, walls grey, a colour bar with the unit, the time in the corner) and an animation "
-                         "render_<field>.gif (or .mp4), into each case folder. Needs the extra 'render' (pyvista).")
+
+    ren = command("render", "draw PNG snapshots and an animation of a run with pyvista, off-screen",
+                  "Draw every snapshot of a run as render_<field>_<t>s.png (fluid particles coloured by the "
+                  "field, walls grey, dummies dark grey, a colour bar with the unit, the time in the corner; 2D "
+                  "cases seen straight on) and an animation render_<field>.gif (or .mp4), into each case folder. "
+                  "Works with no display (EGL). Needs the extra 'render' (pyvista).", _cmd_render)
     ren.add_argument("run", type=Path, help="a case folder (<out>/<method>/l0=<spacing>/, with particles.pvd) "
                      "or a study's output folder (every case under it)")
     ren.add_argument("--field", "-f", action="append", choices=["p", "speed", "mu", "pressure", "velocity", "viscosity"],
@@ -181,17 +295,35 @@ def parser() -> argparse.ArgumentParser:
     ren.add_argument("--fps", type=float, default=4.0, help="animation frames per second (default 4)")
     ren.add_argument("--width", type=_workers, default=1600, metavar="PIXELS",
                      help="picture width in pixels (default 1600; the height follows the domain)")
-    ren.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS, help="print only errors")
-    ren.set_defaults(func=_cmd_render)
-    sch = sub.add_parser("schema", help="print the JSON Schema of study files for the installed plugins")
+
+    plg = command("plugins", "list plugins (built-in or third-party, and where from), components, parameters",
+                  "List every loaded plugin, marked [built-in] or [third-party (distribution version)], with its "
+                  "module (and with -v its file), the plugins blocked by MPSPH_BLOCK_PLUGINS, and every "
+                  "component by kind with the plugin that provides it and its parameters: unit, default, type "
+                  "and description.", _cmd_plugins)
+    plg.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sch = command("schema", "print the JSON Schema of study files for the installed plugins",
+                  "Print the JSON Schema (draft 2020-12) of study files, generated from the parameters the "
+                  "installed plugins declare (for editors' completion and checking), or the same as a "
+                  "Markdown page.", _cmd_schema)
     sch.add_argument("--markdown", action="store_true",
                      help="the study format as a Markdown page instead (docs/study_format.md is generated so)")
-    sch.set_defaults(func=_cmd_schema)
     return p
 
 
+def _package_version() -> str:
+    from . import __version__
+
+    return __version__
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); returns the exit code (:data:`EXIT_CODES`)."""
+    p = parser()
+    args = p.parse_args(argv)
+    if args.quiet and args.verbose:
+        p.error("--quiet and --verbose exclude each other")  # exits with 2, as any bad argument
     try:
         return args.func(args)
     except StudyError as exc:
@@ -205,7 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted; finished cases are stored: run the study again to resume", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -83,3 +83,79 @@ def test_schema_is_json(capsys):
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
     assert "properties" in schema and "methods" in schema["properties"]
+
+
+# ------------------------------------------------------------- help, exit codes, --quiet and --verbose
+
+def _subcommands():
+    import argparse
+
+    from mpsph.cli import parser
+
+    sub = next(a for a in parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices, {c.dest: c.help for c in sub._choices_actions}
+
+
+def test_every_subcommand_and_option_has_help():
+    from mpsph.cli import parser
+
+    commands, summaries = _subcommands()
+    assert set(commands) == {"run", "report", "validate", "render", "plugins", "schema"}
+    for name, sub in commands.items():
+        assert summaries[name] and sub.description and len(sub.description) > len(summaries[name]), name
+        for action in sub._actions:
+            assert action.help and action.help != "==SUPPRESS==", f"mpsph {name}: {action.option_strings or action.dest}"
+        flags = {f for a in sub._actions for f in a.option_strings}
+        assert {"--quiet", "-q", "--verbose", "-v"} <= flags, name
+    assert all(a.help for a in parser()._actions)
+
+
+def test_exit_codes_are_documented_in_the_help_and_the_readme():
+    from mpsph.cli import EXIT_CODES, parser
+
+    epilog = parser().format_help()
+    readme = (STUDIES.parent / "README.md").read_text()
+    for code, meaning in EXIT_CODES.items():
+        assert f"  {code:<4} {meaning}" in epilog
+        assert f"{code} " in readme.split("Exit codes:")[1].split("\n\n")[0], f"README: exit code {code}"
+    for name in _subcommands()[0]:
+        assert "exit codes:" in _subcommands()[0][name].format_help()
+
+
+def _tiny_study(tmp_path):
+    text = (STUDIES / "hydrostatic_tank.yaml").read_text()
+    text = text.split("  isph:")[0] + text[text.index("resolutions:"):]
+    text = (text.replace("resolutions: [0.005]", "resolutions: [0.01]").replace("end: 1.0 ", "end: 0.01 ")
+            .replace("dt: 5.0e-4", "dt: 1.0e-3").replace("samples: 0.001", "samples: 0.005")
+            .replace("snapshots: [0.0, 0.5, 1.0]", "snapshots: [0.0, 0.01]").replace("window: 0.2", "window: 0.01"))
+    path = tmp_path / "tiny.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_quiet_and_verbose_before_or_after_the_command(tmp_path, capsys):
+    study = _tiny_study(tmp_path)
+    assert main(["-q", "run", str(study), "--out", str(tmp_path / "out")]) == 0
+    out, err = capsys.readouterr()
+    assert out == "" and err == ""
+    assert main(["run", str(study), "--out", str(tmp_path / "out"), "--verbose"]) == 0  # reused: it ran above
+    out = capsys.readouterr().out
+    assert "method classic_mps: kernel=mps, operators=mps" in out
+    assert "stages: " in out and "seconds by stage: " in out and "solver: mean_iterations" in out
+    assert f"outputs: {tmp_path / 'out' / 'classic_mps' / 'l0=0.01'}" in out
+    assert main(["-v", "report", str(study), "--out", str(tmp_path / "out")]) == 0
+    assert "solver: mean_iterations" in capsys.readouterr().out
+    assert main(["validate", str(study), "-q"]) == 0 and capsys.readouterr().out == ""
+    with pytest.raises(SystemExit) as exc:
+        main(["-q", "validate", str(study), "-v"])
+    assert exc.value.code == 2 and "exclude each other" in capsys.readouterr().err
+
+
+def test_plugins_says_where_each_plugin_comes_from(capsys):
+    assert main(["plugins", "-v"]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.split("\n\n")[0].splitlines()}
+    assert "[built-in]" in lines["mps_xiang_chen_2012"] and "mpsph_plugins.mps_xiang_chen_2012" in lines["mps_xiang_chen_2012"]
+    third = lines["wendland_c2"]  # docs/examples/mpsph_example, installed by the test command
+    assert "[third-party (mpsph-example 0.1.0)]" in third
+    path = Path(third.split()[-1])
+    assert path.name == "wendland_c2.py" and path.is_file()
