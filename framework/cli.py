@@ -126,9 +126,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     study = load_study(args.study, _registry())
     cases = len(study_jobs(study))
+    several = len(study.variants) > 1 or bool(study.variants and study.variants[0].name)
     ref = (f" + the reference run {study.reference_run[0]} at l0 = {study.reference_run[1]:g} m"
-           if cases > len(study.methods) * len(study.resolutions) else "")
-    if not args.quiet:
+           if not several and cases > len(study.methods) * len(study.resolutions) else "")
+    if not args.quiet and several:  # several scenes, fluids or swept values (schema v2)
+        print(f"{args.study}: valid study '{study.name}': {len(study.variants)} scene/fluid/sweep variant(s) "
+              f"({', '.join(v.name for v in study.variants[:6])}{', ...' if len(study.variants) > 6 else ''}) "
+              f"= {cases} case(s), output {study.output}")
+    elif not args.quiet:
         print(f"{args.study}: valid study '{study.name}': {len(study.methods)} method(s) x "
               f"{len(study.resolutions)} resolution(s){ref} = {cases} case(s), output {study.output}")
     if args.verbose:
