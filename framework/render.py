@@ -192,7 +192,7 @@ def _draw(pl, x: np.ndarray, fields: dict[str, np.ndarray], key: str, style: Fie
                                          title_font_size=18, label_font_size=15,
                                          n_labels=5, fmt="%.3g", color="black"),
                     **common)
-        pl.scalar_bar.SetTextPositionToPrecedeScalarBar()  # labels under the bar, the title over it
+        pl.scalar_bar.SetTextPositionToPrecedeScalarBar()  # labels and title under the bar (over it they overlap)
     pl.add_text(f"t = {t:.3f} s", position="upper_left", font_size=13, color="black")
     if title:
         pl.add_text(title, position="upper_right", font_size=11, color="black")
