@@ -40,3 +40,35 @@ def observed_order(spacings, errors) -> dict[str, Any] | None:
                 for i in range(h.size - 1)]
     return {"order": float(slope), "constant": float(np.exp(intercept)), "r2": r2,
             "spacings": h.tolist(), "errors": e.tolist(), "pairwise": pairwise}
+
+
+def convergence_figure(lines: dict[str, dict[str, Any]], key: str, path, title: str = ""):
+    """Log-log |error| (``key``) against l0, one line per method (``lines``: label -> the result of
+    :func:`observed_order`, its order p in the legend), with slopes 1 and 2 drawn through the finest
+    point of the first line for comparison; returns ``path``, or None with nothing to draw."""
+    lines = {k: v for k, v in lines.items() if v is not None}
+    if not lines:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for label, found in lines.items():
+        ax.plot(found["spacings"], found["errors"], "o-", label=f"{label} (p = {found['order']:.2f})")
+    first = next(iter(lines.values()))
+    h = np.array([max(first["spacings"]), min(first["spacings"])])
+    for p, style in ((1, ":"), (2, "--")):
+        ax.plot(h, first["errors"][-1] * (h / h[-1]) ** p, "k" + style, lw=0.8, label=f"slope {p}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("initial spacing l0 [m]")
+    ax.set_ylabel(f"{key} [1]")
+    ax.set_title(f"observed order: {key}" + (f" ({title})" if title else ""))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+    return path

@@ -388,7 +388,7 @@ def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry:
     rows = [o.row for o in outcomes]
     comparison = _compare(study, registry, outcomes)
     write_json(out / "comparison.json", comparison)
-    figures = _plot(study, registry, outcomes, out) if plotting else []
+    figures = _plot(study, registry, outcomes, out) + _orders_figures(study, comparison, out) if plotting else []
     tradeoffs = _tradeoffs(study, registry, outcomes, out, plotting)
     report = _report(study, rows, comparison, figures, out, tradeoffs) + _derived_outputs(study, rows, out)
     atomic_write_text(out / "report.md", report)
@@ -479,6 +479,27 @@ def _plot(study: Study, registry: Registry, outcomes: list[CaseOutcome], out: Pa
             cases = [{"method": _line(names[o.variant], o.info.method), "spacing": o.info.spacing, "series": o.series,
                       "info": o.info_for(index)} for o in mine]
             path = spec.create(registry).plot(cases, out / f"{spec.name}{_suffix(group)}.png")
+            if path is not None:
+                figures.append(Path(path))
+    return figures
+
+
+def _orders_figures(study: Study, comparison: dict, out: Path) -> list[Path]:
+    """Per scene and fluid and per error key with observed orders: |error| against l0 on log-log axes,
+    a line per method (and swept values) with its order (:func:`mpsph.convergence.convergence_figure`)."""
+    from .convergence import convergence_figure
+
+    figures = []
+    for group, members in _groups(study):
+        lines: dict[str, dict[str, dict]] = {}
+        for v in members:
+            for method in v.study.methods:
+                orders = comparison.get(f"{v.name}/{method}" if v.name else method, {}).get("observed_order", {})
+                for key, found in orders.items():
+                    lines.setdefault(key, {})[_line(v, method)] = found
+        for key, by_line in lines.items():
+            path = _atomic(out / f"convergence_{key}{_suffix(group)}.png",
+                           lambda tmp: convergence_figure(by_line, key, tmp, title=group))
             if path is not None:
                 figures.append(Path(path))
     return figures

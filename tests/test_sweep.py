@@ -244,3 +244,33 @@ def test_a_swept_study_runs_labels_its_cases_and_resumes(registry, tmp_path, mon
     monkeypatch.setattr(runner, "run_case", lambda *a, **k: calls.append(a) or pytest.fail("ran again"))
     again = run_study(load_study(small(tmp_path), registry), tmp_path / "out", quiet=True)
     assert calls == [] and [r["case"] for r in again.rows] == [r["case"] for r in rows]
+
+
+def test_two_scenes_report_per_scene_figures_columns_and_observed_orders(registry, tmp_path):
+    """Poiseuille and Couette in one study, two coarse resolutions each, a few implicit steps."""
+    data = two_scenes()
+    data["fluids"].pop("thick")
+    data["methods"] = {"mps_implicit": data["methods"]["mps_implicit"]}
+    data["resolutions"] = [0.004, 0.002]
+    data["time"] = {"end": 0.004, "dt": 0.002, "samples": 0.002, "snapshots": [0.004]}
+    data["runs"] = [{"scene": "poiseuille"},
+                    {"scene": "couette", "resolutions": [0.001, 0.0005], "time": {"on_limit": "continue"},
+                     "metrics": [{"name": "velocity_profile", "flow": "couette"}]}]
+    path = tmp_path / "two.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = run_study(load_study(path, registry), tmp_path / "out", quiet=True)
+    assert [(r["scene"], r["fluid_name"], r["spacing"]) for r in result.rows] == [
+        ("poiseuille", "water", 0.004), ("poiseuille", "water", 0.002), ("couette", "water", 0.001),
+        ("couette", "water", 0.0005)]
+    assert all(r["status"] == "finished" for r in result.rows), [r["diagnosis"] for r in result.rows]
+    assert result.rows[2]["case"] == "couette/mps_implicit/l0=0.001"
+    names = {p.name for p in result.figures}  # (velocity_profile draws no figure of its own)
+    assert {"error_vs_time_profile_error_rms_poiseuille.png", "error_vs_time_profile_error_rms_couette.png",
+            "convergence_profile_error_rms_poiseuille.png", "convergence_profile_error_rms_couette.png"} <= names
+    for scene in ("poiseuille", "couette"):
+        found = result.comparison[f"{scene}/mps_implicit"]["observed_order"]["profile_error_rms"]
+        assert len(found["spacings"]) == 2 and len(found["pairwise"]) == 1
+        assert found["order"] == pytest.approx(found["pairwise"][0])  # two points: the fit is the pair
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## Observed order of accuracy" in report and "| couette/mps_implicit | profile_error_rms |" in report
+    assert "## Error against run time: `profile_error_rms` (couette)" in report
