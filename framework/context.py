@@ -43,6 +43,9 @@ class StepContext:
     ``gravity`` (m/s^2); ``timer(name)`` times a stage (``with ctx.timer("assembly"): ...``); ``radii`` maps stage names to effective radii (m). ``pairs(stage)``
     returns the pairs of that stage's radius at the current positions: computed once per radius and
     position update, and shared by all stages (call ``moved()`` after changing positions).
+    ``prefetch(stages)`` announces the stages that will ask for pairs at the present positions, so
+    the first request computes all their radii in one pass over the neighbour candidates; a smaller
+    radius is also cut out of a larger one already computed at the same positions.
     """
 
     def __init__(self, state: State, *, rho: float, dt: float, l0: float, gravity: np.ndarray,
@@ -53,11 +56,17 @@ class StepContext:
         self.timer = timer if timer is not None else StageTimer()
         self.previous: tuple[np.ndarray, np.ndarray] | None = None
         self._cache: dict[float, Pairs] = {}
+        self._pending: set[float] = set()
         self.pair_builds = 0
 
     def moved(self) -> None:
-        """Positions changed: forget the cached pairs."""
+        """Positions changed: forget the cached pairs (and any announced radii)."""
         self._cache.clear()
+        self._pending.clear()
+
+    def prefetch(self, stages) -> None:
+        """The pairs of these stages will be wanted at the present positions: compute them together."""
+        self._pending.update(self.radius(s) for s in stages)
 
     def radius(self, stage: str) -> float:
         try:
@@ -69,10 +78,24 @@ class StepContext:
         re = self.radius(stage)
         cached = self._cache.get(re)
         if cached is None:
-            indptr, indices, rij, r = self.search.pairs(self.state.x, re)
-            d = self.state.dim
-            cached = Pairs(re, indptr, indices, rij, r, self.kernel.weight(r, re, d),
-                           self.kernel.derivative(r, re, d), self.state.kind)
-            self._cache[re] = cached
-            self.pair_builds += 1
+            larger = [q for q in self._cache if q > re]
+            with self.timer("neighbours"):
+                if larger:
+                    p = self._cache[min(larger)]
+                    found = {re: self.search.subset((p.indptr, p.indices, p.rij, p.r), re)}
+                else:
+                    wanted = sorted({re} | {q for q in self._pending if q not in self._cache}, reverse=True)
+                    found = dict(zip(wanted, self.search.pairs_many(self.state.x, wanted)))
+            self._pending.clear()
+            with self.timer("kernel"):
+                for q, arrays in found.items():
+                    self._add(q, *arrays)
+            cached = self._cache[re]
         return cached
+
+    def _add(self, re: float, indptr, indices, rij, r) -> None:
+        """Cache the pairs of radius re with their weights; the derivative is computed if read."""
+        d, kernel = self.state.dim, self.kernel
+        self._cache[re] = Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d),
+                                lambda: kernel.derivative(r, re, d), self.state.kind)
+        self.pair_builds += 1

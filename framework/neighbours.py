@@ -97,42 +97,95 @@ def _build(x, cutoff, lo, size, dims, period, order, sorted_keys, cell_start, de
 
 
 @nb.njit(cache=True, parallel=True)
-def _filter(x, re, cand_ptr, cand_idx, period):
-    """Pairs closer than re among the candidates: CSR with rij = x_j - x_i (minimum image), r = |rij|."""
+def _sort_rows(indptr, indices):
+    """Sort each CSR row's column indices in place (so every pair list, and every matrix assembled
+    from one, has its columns in ascending order)."""
+    for i in nb.prange(indptr.shape[0] - 1):
+        indices[indptr[i]:indptr[i + 1]].sort()
+
+
+@nb.njit(cache=True, parallel=True)
+def _filter(x, radii, cand_ptr, cand_idx, period):
+    """Pairs closer than each of ``radii`` (descending) among the candidates, in one pass over them.
+
+    Returns (indptr (R, n+1), indices, rij, r): the pairs of radius q are the slices from
+    ``indptr[q, 0]`` on, row i at ``indptr[q, i]:indptr[q, i+1]``, with rij = x_j - x_i (minimum
+    image) and r = |rij|; rows keep the candidates' (ascending) order. The squared distance of each
+    candidate is computed once and kept for the filling pass.
+    """
     n, d = x.shape
-    re2 = re * re
+    nr = radii.shape[0]
+    r2c = np.empty(cand_idx.shape[0])
+    counts = np.zeros((nr, n), dtype=np.int64)
+    for i in nb.prange(n):
+        for k in range(cand_ptr[i], cand_ptr[i + 1]):
+            j = cand_idx[k]
+            r2 = 0.0
+            for a in range(d):
+                dx = _image(x[j, a] - x[i, a], period[a])
+                r2 += dx * dx
+            r2c[k] = r2
+            for q in range(nr):
+                if r2 < radii[q] * radii[q]:
+                    counts[q, i] += 1
+                else:
+                    break
+    indptr = np.zeros((nr, n + 1), dtype=np.int64)
+    total = 0
+    for q in range(nr):
+        indptr[q, 0] = total
+        for i in range(n):
+            total += counts[q, i]
+            indptr[q, i + 1] = total
+    indices = np.empty(total, dtype=np.int64)
+    rij = np.empty((total, d))
+    r = np.empty(total)
+    cursor = indptr[:, :n].copy()
+    for i in nb.prange(n):
+        for k in range(cand_ptr[i], cand_ptr[i + 1]):
+            r2 = r2c[k]
+            if not r2 < radii[0] * radii[0]:
+                continue
+            j = cand_idx[k]
+            dist = np.sqrt(r2)
+            for q in range(nr):
+                if not r2 < radii[q] * radii[q]:
+                    break
+                p = cursor[q, i]
+                indices[p] = j
+                for a in range(d):
+                    rij[p, a] = _image(x[j, a] - x[i, a], period[a])
+                r[p] = dist
+                cursor[q, i] = p + 1
+    return indptr, indices, rij, r
+
+
+@nb.njit(cache=True, parallel=True)
+def _subset(indptr, indices, rij, r, re):
+    """The pairs closer than re of a CSR pair list (a larger radius at the same positions)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
-        cnt = 0
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            j = cand_idx[k]
-            r2 = 0.0
-            for a in range(d):
-                dx = _image(x[j, a] - x[i, a], period[a])
-                r2 += dx * dx
-            if r2 < re2:
-                cnt += 1
-        counts[i + 1] = cnt
-    indptr = np.cumsum(counts)
-    m = indptr[n]
-    indices = np.empty(m, dtype=np.int64)
-    rij = np.empty((m, d))
-    r = np.empty(m)
+        c = 0
+        for k in range(indptr[i], indptr[i + 1]):
+            if r[k] < re:
+                c += 1
+        counts[i + 1] = c
+    out_ptr = np.cumsum(counts)
+    m = out_ptr[n]
+    out_idx = np.empty(m, dtype=np.int64)
+    out_rij = np.empty((m, d))
+    out_r = np.empty(m)
     for i in nb.prange(n):
-        pos = indptr[i]
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            j = cand_idx[k]
-            r2 = 0.0
-            for a in range(d):
-                dx = _image(x[j, a] - x[i, a], period[a])
-                r2 += dx * dx
-            if r2 < re2:
-                indices[pos] = j
+        p = out_ptr[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            if r[k] < re:
+                out_idx[p] = indices[k]
                 for a in range(d):
-                    rij[pos, a] = _image(x[j, a] - x[i, a], period[a])
-                r[pos] = np.sqrt(r2)
-                pos += 1
-    return indptr, indices, rij, r
+                    out_rij[p, a] = rij[k, a]
+                out_r[p] = r[k]
+                p += 1
+    return out_ptr, out_idx, out_rij, out_r
 
 
 @nb.njit(cache=True, parallel=True)
@@ -155,7 +208,8 @@ def _periods(period, origin, d):
 
 
 def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR."""
+    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR
+    with each row's columns in ascending order."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     if not np.all(np.isfinite(x)):
         raise ValueError("neighbour search got non-finite positions")
@@ -180,7 +234,87 @@ def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> 
         np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
     else:  # a sparse cloud (a particle far away): binary search instead of a huge grid
         cell_start = np.zeros(1, dtype=np.int64)
-    return _build(x, cutoff, lo, size, dims, period, order, keys[order], cell_start, dense)
+    indptr, indices = _build(x, cutoff, lo, size, dims, period, order, keys[order], cell_start, dense)
+    _sort_rows(indptr, indices)
+    return indptr, indices
+
+
+@nb.njit(cache=True, parallel=True)
+def _query(points, x, cutoff, lo, size, dims, period, order, sorted_keys, cell_start, dense):
+    """CSR (indptr, indices, dist) of the x closer than cutoff to each point (minimum image)."""
+    m, d = points.shape
+    ncell_off = 3**d
+    c2 = cutoff * cutoff
+    counts = np.zeros(m + 1, dtype=np.int64)
+    indptr = counts
+    indices = np.empty(0, dtype=np.int64)
+    dist = np.empty(0)
+    for fill in range(2):
+        if fill == 1:
+            indptr = np.cumsum(counts)
+            indices = np.empty(indptr[m], dtype=np.int64)
+            dist = np.empty(indptr[m])
+        for i in nb.prange(m):
+            pos = indptr[i] if fill == 1 else 0
+            cnt = 0
+            for off in range(ncell_off):
+                key, ok, rem = 0, True, off
+                for a in range(d):
+                    c = int(np.floor((points[i, a] - lo[a]) / size[a])) + (rem % 3) - 1
+                    rem //= 3
+                    if period[a] > 0.0:
+                        c = c % dims[a]
+                    elif c < 0 or c >= dims[a]:
+                        ok = False
+                    key = key * dims[a] + c
+                if not ok:
+                    continue
+                start, stop = _cell_range(key, sorted_keys, cell_start, dense)
+                for s in range(start, stop):
+                    j = order[s]
+                    r2 = 0.0
+                    for a in range(d):
+                        dx = _image(x[j, a] - points[i, a], period[a])
+                        r2 += dx * dx
+                    if r2 < c2:
+                        if fill == 1:
+                            indices[pos + cnt] = j
+                            dist[pos + cnt] = np.sqrt(r2)
+                        cnt += 1
+            if fill == 0:
+                counts[i + 1] = cnt
+    return indptr, indices, dist
+
+
+def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None, origin=None):
+    """For each of ``points`` (m, d), the particles x (n, d) closer than cutoff (m): CSR (indptr,
+    indices, distances), by the same cell list as the pair search (periodic axes as there)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    m, d = points.shape
+    if x.shape[0] == 0 or m == 0:
+        return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
+        raise ValueError("neighbour search got non-finite positions")
+    period, origin = _periods(period, origin, d)
+    periodic = period > 0
+    if np.any(periodic & (period < 3 * cutoff)):
+        raise ValueError(f"a periodic length {period[periodic].min()} m is shorter than 3 cutoffs ({3 * cutoff} m)")
+    lo = np.where(periodic, origin, x.min(axis=0) - 1e-9 * cutoff)
+    dims = np.where(periodic, np.floor(period / cutoff), np.floor((x.max(axis=0) - lo) / cutoff) + 1).astype(np.int64)
+    size = np.where(periodic, period / np.maximum(dims, 1), cutoff)
+    if np.prod(dims.astype(float)) > 2.0**62:
+        raise ValueError("particles spread over too many cells: the domain has blown up")
+    keys = _cell_keys(x, lo, size, dims, period)
+    order = np.argsort(keys, kind="stable").astype(np.int64)
+    ncell = int(np.prod(dims.astype(float)))
+    dense = ncell <= 8 * x.shape[0] + 1024
+    if dense:
+        cell_start = np.zeros(ncell + 1, dtype=np.int64)
+        np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
+    else:
+        cell_start = np.zeros(1, dtype=np.int64)
+    return _query(points, x, float(cutoff), lo, size, dims, period, order, keys[order], cell_start, dense)
 
 
 class NeighbourSearch:
@@ -209,12 +343,31 @@ class NeighbourSearch:
             self.builds += 1
 
     def pairs(self, x: np.ndarray, re: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(indptr, indices, rij, r) of all pairs closer than re at positions x; rij = x_j - x_i (m)."""
-        if re > self.max_radius * (1 + 1e-12):
-            raise ValueError(f"radius {re} exceeds the search radius {self.max_radius}")
+        """(indptr, indices, rij, r) of all pairs closer than re at positions x; rij = x_j - x_i (m).
+        Each row's neighbours are in ascending order of their index."""
+        return self.pairs_many(x, [re])[0]
+
+    def pairs_many(self, x: np.ndarray, radii) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """:meth:`pairs` for several radii (m) at once, in the order given: one pass over the candidates."""
+        radii = [float(re) for re in radii]
+        if not radii:
+            return []
+        if max(radii) > self.max_radius * (1 + 1e-12):
+            raise ValueError(f"radius {max(radii)} exceeds the search radius {self.max_radius}")
         x = np.ascontiguousarray(x, dtype=np.float64)
         if not np.all(np.isfinite(x)):
             raise ValueError("neighbour search got non-finite positions")
         self._update(x)
         period, _ = _periods(self.period, self.origin, x.shape[1])
-        return _filter(x, float(re), *self._cand, period)
+        order = sorted(set(radii), reverse=True)
+        indptr, indices, rij, r = _filter(x, np.array(order), *self._cand, period)
+        out = {}
+        for q, re in enumerate(order):
+            lo, hi = indptr[q, 0], indptr[q, -1]
+            out[re] = (indptr[q] - lo, indices[lo:hi], rij[lo:hi], r[lo:hi])
+        return [out[re] for re in radii]
+
+    @staticmethod
+    def subset(pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], re: float):
+        """The pairs closer than re (m) out of (indptr, indices, rij, r) of a larger radius."""
+        return _subset(*pairs, float(re))

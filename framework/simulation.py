@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numba
@@ -143,8 +143,6 @@ class Simulation:
         self.ctx = StepContext(self.state, rho=self.rho, dt=self.dt, l0=l0, gravity=scene.gravity,
                                kernel=method.kernel, operators=method.operators, radii=radii, search=self.search,
                                timer=self.timer)
-        self._search_pairs = self.search.pairs
-        self.search.pairs = self._timed_pairs  # type: ignore[method-assign]
         fluid = self.state.kind == FLUID
         self.moving_walls = bool(np.any(self.state.u[~fluid] != 0.0))
         self.state.mu = rheology.viscosity(np.zeros(self.state.n))
@@ -153,6 +151,9 @@ class Simulation:
             raise ValueError("wall_velocity 'mirror' needs the scene's wall surface points (SceneData.surface); "
                              "this scene gives none: use no_slip or free_slip")
         self.stages = self._assemble()
+        # the stages that ask for pairs at x*: their radii are found in one pass (StepContext.prefetch)
+        self._after_predict = sorted({*method.pressure.stages} | ({method.free_surface.stage} if "free_surface"
+                                                                    in self.stages else set()))
         if method.viscous_step == "implicit":
             if not method.operators.supports_implicit():
                 raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
@@ -161,10 +162,6 @@ class Simulation:
         explicit = "viscous" in self.stages and method.viscous_step == "explicit"
         # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
         self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
-
-    def _timed_pairs(self, x, re):
-        with self.timer("neighbours"):
-            return self._search_pairs(x, re)
 
     def _assemble(self) -> list[str]:
         stages = []
@@ -186,7 +183,7 @@ class Simulation:
         st, treatment = self.state, self.method.wall_velocity
         if treatment == "no_slip" or not self.scene.walls:
             return pairs, st.u
-        view = replace(pairs, kind=viscous_kinds(pairs.kind, treatment))
+        view = pairs.with_kind(viscous_kinds(pairs.kind, treatment))
         if treatment == "free_slip":
             return view, st.u
         with self.timer("wall_velocity"):
@@ -222,6 +219,7 @@ class Simulation:
                 if self.surface is not None:
                     self.surface[~fluid] += dt * st.u[~fluid]
             ctx.moved()
+            ctx.prefetch(self._after_predict)
         if "free_surface" in self.stages:
             detector = self.method.free_surface
             ctx.pairs(detector.stage)

@@ -67,6 +67,26 @@ class State:
                      self.surface.copy(), self.t, self.step, {k: v.copy() for k, v in self.extra.items()})
 
 
+class _Deferred:
+    """A dataclass field that may be given as a zero-argument function, evaluated on first access
+    (the kernel derivative of a pair list is computed only if an operator reads it)."""
+
+    def __set_name__(self, owner, name):
+        self.slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            raise AttributeError(self.slot)  # a required field: no default
+        value = obj.__dict__[self.slot]
+        if callable(value):
+            value = value()
+            obj.__dict__[self.slot] = value
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.slot] = value
+
+
 @dataclass
 class Pairs:
     """The neighbour pairs of one effective radius, in CSR layout, with their kernel weights.
@@ -74,7 +94,8 @@ class Pairs:
     For particle i the neighbours are ``indices[indptr[i]:indptr[i+1]]`` (j != i, all kinds,
     |x_j - x_i| < re). Per pair k = (i, j): ``rij[k] = x_j - x_i`` (m; the MPS convention of
     Koshizuka & Oka, SPH operators use -rij), ``r[k] = |rij|`` (m), ``w[k] = w(r, re)`` and
-    ``dw[k] = dw/dr`` (kernel units / m). ``kind`` is the particle kind array, so an operator can
+    ``dw[k] = dw/dr`` (kernel units / m; ``w`` and ``dw`` may be given as functions returning them,
+    called on first access). ``kind`` is the particle kind array, so an operator can
     skip dummy neighbours. Computed once per step and radius and shared by every operator;
     ``cache`` holds what an operator set derives from these pairs alone (an SPH density), so it is
     computed once per position update too.
@@ -85,10 +106,16 @@ class Pairs:
     indices: np.ndarray
     rij: np.ndarray
     r: np.ndarray
-    w: np.ndarray
-    dw: np.ndarray
+    w: np.ndarray = _Deferred()  # type: ignore[assignment]
+    dw: np.ndarray = _Deferred()  # type: ignore[assignment]
     kind: np.ndarray
     cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def with_kind(self, kind: np.ndarray) -> "Pairs":
+        """The same pairs seen with another kind array (a wall treatment): the arrays, the deferred w
+        and dw and the cache are shared (what the cache holds is computed from the pairs alone)."""
+        return Pairs(self.re, self.indptr, self.indices, self.rij, self.r, self.__dict__["_w"],
+                     self.__dict__["_dw"], kind, self.cache)
 
     @property
     def n_particles(self) -> int:

@@ -25,9 +25,10 @@ Scenes give the nearest surface point of every solid particle in ``SceneData.sur
 """
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .neighbours import points_within
 from .state import DUMMY, FLUID, WALL
 
 TREATMENTS = ("no_slip", "mirror", "free_slip")
@@ -50,31 +51,31 @@ def viscous_kinds(kind: np.ndarray, treatment: str) -> np.ndarray:
     return kind
 
 
+@nb.njit(cache=True)
+def _shepard_sum(indptr, indices, dist, uf, support):
+    """sum_j w_j u_j / sum_j w_j per point, w the cubic-spline shape of support radius ``support``."""
+    m, d = indptr.shape[0] - 1, uf.shape[1]
+    values = np.zeros((m, d))
+    total = np.zeros(m)
+    for i in range(m):
+        for k in range(indptr[i], indptr[i + 1]):
+            q = dist[k] / (0.5 * support)
+            w = 1.0 - 1.5 * q * q + 0.75 * q * q * q if q < 1.0 else 0.25 * (2.0 - q) ** 3
+            total[i] += w
+            for a in range(d):
+                values[i, a] += w * uf[indices[k], a]
+        if total[i] > 0.0:
+            for a in range(d):
+                values[i, a] /= total[i]
+    return values, total > 0.0
+
+
 def _shepard(points: np.ndarray, xf: np.ndarray, uf: np.ndarray, support: float,
              period: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shepard average of uf at points with the 2D/3D cubic-spline shape (support radius ``support``):
     (values, has_fluid)."""
-    axes = period > 0
-    if np.any(axes):
-        box = np.where(axes, period, 1e12)
-
-        def shift(p):
-            return np.where(axes, np.mod(p - origin, box), p - origin + 0.5e12)
-
-        tree = cKDTree(shift(xf), boxsize=box)
-        q = shift(points)
-    else:
-        tree = cKDTree(xf)
-        q = points
-    dist, idx = tree.query(q, k=min(32, len(xf)), distance_upper_bound=support)
-    dist, idx = np.atleast_2d(dist), np.atleast_2d(idx)
-    qq = np.clip(dist / (0.5 * support), 0.0, 2.0)
-    w = np.where(qq < 1.0, 1.0 - 1.5 * qq**2 + 0.75 * qq**3, 0.25 * (2.0 - qq) ** 3)
-    w[~np.isfinite(dist)] = 0.0
-    idx = np.where(np.isfinite(dist), idx, 0)
-    total = w.sum(axis=1)
-    values = np.einsum("pk,pkd->pd", w, uf[idx]) / np.maximum(total, 1e-300)[:, None]
-    return values, total > 0.0
+    indptr, indices, dist = points_within(points, xf, support, period, origin)
+    return _shepard_sum(indptr, indices, dist, np.ascontiguousarray(uf, dtype=np.float64), float(support))
 
 
 def ghost_velocities(x: np.ndarray, u: np.ndarray, kind: np.ndarray, surface: np.ndarray, l0: float,
