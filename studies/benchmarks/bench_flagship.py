@@ -86,8 +86,13 @@ def _output_cost(sim, scene) -> float:
     return statistics.median(times)
 
 
-def measure(study, registry, method: str, spacing: float, warmup: int, steps: int, repeats: int) -> dict:
+def measure(study, registry, method: str, spacing: float, warmup: int, steps: int, repeats: int,
+            threads: int | None) -> dict:
+    from mpsph.simulation import threads_for
+
     scene, sim = _simulation(study, registry, method, spacing)
+    # the threads a run of this size uses (Simulation.run: one below SERIAL_BELOW particles), or --threads
+    numba.set_num_threads(threads or threads_for(scene.x.shape[0]))
     dt = study.time.dt
     for _ in range(warmup):
         sim.step(dt)
@@ -115,7 +120,8 @@ def measure(study, registry, method: str, spacing: float, warmup: int, steps: in
     cost["output"] = output
     cost["total"] += output
     neighbours = {stage: float(np.mean(np.diff(sim.ctx.pairs(stage).indptr))) for stage in sim.method.radii}
-    return {"method": method, "spacing_m": spacing, "particles": n, "counts": scene.counts(), "steps": steps,
+    return {"method": method, "spacing_m": spacing, "particles": n, "threads": numba.get_num_threads(),
+            "counts": scene.counts(), "steps": steps,
             "repeats": repeats, "dt_s": dt, "us_per_particle_step": cost,
             "spread_total": [min(p["total"] for p, _ in runs), max(p["total"] for p, _ in runs)],
             "pressure_iterations_per_step": statistics.median(it for _, it in runs),
@@ -139,18 +145,18 @@ def startup(method: str, runs: int = 3) -> dict:
 def _table(rows: list[dict], machine: dict, args) -> str:
     stages = [s for s in ORDER if any(s in r.get("us_per_particle_step", {}) for r in rows)]
     lines = [f"# Flagship dam break (Xiang & Chen 2012), microseconds per particle-step (median of {args.repeats} runs)",
-             "", f"Machine: {machine['cores']} cores, {machine['numba_threads']} numba threads "
-             f"({machine['threading_layer']}), Python {machine['python']}, numba {machine['numba']}; "
+             "", f"Machine: {machine['cores']} cores, up to {machine['numba_threads']} numba threads "
+             f"({machine['threading_layer']}; the threads column is what each case used), Python {machine['python']}, numba {machine['numba']}; "
              f"{args.steps} steps timed after {args.warmup}, dt = {rows[0]['dt_s']:g} s. `output` is the study's "
              "snapshots (VTU) amortised over its steps.", "",
-             "| method | l0 (m) | particles | " + " | ".join(stages) + " | CG it./step | neighbours per particle |",
-             "|" + "---|" * (len(stages) + 5)]
+             "| method | l0 (m) | particles | threads | " + " | ".join(stages) + " | CG it./step | neighbours per particle |",
+             "|" + "---|" * (len(stages) + 6)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"| {r['method']} | {r['spacing_m']:g} | | {r['status']} |")
             continue
         c = r["us_per_particle_step"]
-        lines.append(f"| {r['method']} | {r['spacing_m']:g} | {r['particles']} | "
+        lines.append(f"| {r['method']} | {r['spacing_m']:g} | {r['particles']} | {r['threads']} | "
                      + " | ".join(f"{c.get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['pressure_iterations_per_step']:.1f} | "
                      + ", ".join(f"{k} {v:.1f}" for k, v in r["neighbours_per_particle"].items()) + " |")
@@ -190,12 +196,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60, help="steps timed per repeat")
     ap.add_argument("--warmup", type=int, default=40, help="steps before timing")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats (medians are reported)")
-    ap.add_argument("--threads", type=int, default=None, help="numba threads (default: numba's)")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="numba threads (default: what a run of each size uses, mpsph.simulation.threads_for)")
     ap.add_argument("--no-startup", action="store_true", help="skip the start-up measurement")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args()
-    if args.threads:
-        numba.set_num_threads(args.threads)
     from mpsph.registry import default_registry
     from mpsph.study import load_study
 
@@ -208,7 +213,8 @@ def main() -> None:
     for spacing in args.spacings:
         for method in methods:
             try:
-                rows.append(measure(study, registry, method, spacing, args.warmup, args.steps, args.repeats))
+                rows.append(measure(study, registry, method, spacing, args.warmup, args.steps, args.repeats,
+                                    args.threads))
             except Exception as exc:  # a benchmark that blows up is reported, the others go on
                 rows.append({"method": method, "spacing_m": spacing, "status": f"failed: {type(exc).__name__}: {exc}"})
             machine["threading_layer"] = numba.threading_layer()
