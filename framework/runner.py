@@ -175,7 +175,10 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
                      sampler=lambda st: {k: v for m in metrics for k, v in m.sample(st, scene).items()},
                      writer=lambda t, st: writer.write(t, st.x, _fields(st)),
                      record_times=tuple(sorted(set().union(*wanted))), recorder=recorder,
-                     policy=study.time.policy, dt_min=study.time.dt_min, on_limit=study.time.on_limit)
+                     policy=study.time.policy, dt_min=study.time.dt_min, on_limit=study.time.on_limit,
+                     guards=study.time.guards, last_good=lambda st: last_good.append(
+                         SnapshotWriter(folder, "last_good").write(st.t, st.x, _fields(st))))
+    last_good: list[Path] = []
     counts = scene.counts()
     meta = {"case": case_key(method_label, spacing, variant), "study": study.name, "method": method_label,
             "spacing": spacing, "dim": scene.dim, "stages": sim.stages, "status": "running",
@@ -204,6 +207,8 @@ def run_case(study: Study, method_label: str, spacing: float, out: Path, registr
     meta.update(status=result.status, diagnosis=result.diagnosis, steps=result.steps,
                 wall_seconds=result.wall_seconds, stage_seconds=result.stage_seconds, solver=result.solver,
                 metrics=values, snapshots=[[t, str(p.name)] for t, p in writer.files])
+    if last_good:  # a guard stopped the case: the last state that passed them (mpsph.guards)
+        meta["last_good"] = last_good[0].name
     if study.figures and figures:
         if snapshot_figures.available():
             meta["figures"], errors = _draw_snapshots(study, method_label, spacing, folder, writer.files)
@@ -391,6 +396,13 @@ def write_report(study: Study, outcomes: list[CaseOutcome], out: Path, registry:
     figures = _plot(study, registry, outcomes, out) + _orders_figures(study, comparison, out) if plotting else []
     tradeoffs = _tradeoffs(study, registry, outcomes, out, plotting)
     report = _report(study, rows, comparison, figures, out, tradeoffs) + _derived_outputs(study, rows, out)
+    if study.stability_map:  # the map of the cases: stable, unstable (the guard) or refused, with run times
+        from .stability_map import map_figure, map_markdown
+
+        report += "\n## Stability map\n\n" + "\n".join(map_markdown(rows)) + "\n"
+        if plotting:
+            figures.append(_atomic(out / "stability_map.png", lambda tmp: map_figure(rows, tmp, study.name)))
+            report += "\n![stability map](stability_map.png)\n"
     atomic_write_text(out / "report.md", report)
     return StudyResult(rows, comparison, out, figures + [t["figure"] for t in tradeoffs if t["figure"]])
 

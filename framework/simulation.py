@@ -28,6 +28,7 @@ import numpy as np
 from .components import FreeSurfaceDetector, Kernel, OperatorSet, PressureSolver, Rheology
 from .context import StageTimer, StepContext
 from .errors import SimulationError
+from .guards import Guards, GuardSettings
 from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
@@ -119,7 +120,8 @@ class Simulation:
                  snapshot_times: tuple[float, ...] = (), sampler: Callable[[State], dict[str, float]] | None = None,
                  writer: Callable[[float, State], None] | None = None, record_times: tuple[float, ...] = (),
                  recorder: Callable[[float, State], None] | None = None, skin: float = 0.3,
-                 policy: str = "fixed", dt_min: float | None = None, on_limit: str = "stop") -> None:
+                 policy: str = "fixed", dt_min: float | None = None, on_limit: str = "stop",
+                 guards: GuardSettings | None = None, last_good: Callable[[State], None] | None = None) -> None:
         self.scene, self.rho, self.rheology, self.method = scene, float(density), rheology, method
         self.dt, self.end, self.cfl = float(dt), float(end), cfl
         self.sample_interval = float(sample_interval or end / 100)
@@ -162,6 +164,8 @@ class Simulation:
         explicit = "viscous" in self.stages and method.viscous_step == "explicit"
         # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
         self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
+        # mpsph.guards: checked after every step; on a failure last_good(state) gets the last state that passed
+        self.guards, self.last_good = Guards(self, guards), last_good
 
     def _assemble(self) -> list[str]:
         stages = []
@@ -264,16 +268,9 @@ class Simulation:
         x[:, axes] = lo[axes] + np.mod(x[:, axes] - lo[axes], period[axes])
         self.ctx.moved()
 
-    def _check(self) -> None:
-        st = self.state
-        bad = ~(np.all(np.isfinite(st.x), axis=1) & np.all(np.isfinite(st.u), axis=1) & np.isfinite(st.p))
-        if np.any(bad):
-            self._fail("non-finite values", np.flatnonzero(bad), "positions, velocities and pressures must be finite")
-        lo, hi = self.scene.domain
-        open_axes = self.scene.period == 0
-        out = (st.kind == FLUID) & np.any(((st.x < lo) | (st.x > hi))[:, open_axes], axis=1)
-        if np.any(out):
-            self._fail("particles left the domain", np.flatnonzero(out), f"domain {lo.tolist()} to {hi.tolist()} m")
+    def _check(self, info: Any = None) -> None:
+        """The guards (:mod:`mpsph.guards`) on the state after a step; ``info`` the step's pressure-solve report."""
+        self.guards.check(info)
 
     def _fail(self, guard: str, particles: np.ndarray, limit: str) -> None:
         raise SimulationError({"guard": guard, "step": self.state.step, "time": self.state.t,
@@ -349,6 +346,7 @@ class Simulation:
         iters, unconverged, solves = 0, 0, 0
         start = time.perf_counter()
         status, diagnosis = "finished", None
+        good = st.copy()  # the last state that passed the guards
 
         def record(t: float) -> None:
             if t in sample_set and self.sampler is not None:
@@ -379,7 +377,9 @@ class Simulation:
                     iters += info.iterations
                     solves += 1
                     unconverged += 0 if info.converged else 1
-                    self._check()
+                    self.guards.accumulate()
+                    self._check(info)
+                    good = st.copy()
                     if progress is not None:
                         progress(st.t, self.end, st.step)
                 st.t = t_event
@@ -389,9 +389,22 @@ class Simulation:
         except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
             status = "failed"
             diagnosis = {"guard": "exception", "step": st.step, "time": st.t, "error": f"{type(exc).__name__}: {exc}"}
+            try:  # a stage that failed on non-finite values (a neighbour search on NaN positions): say so
+                self.guards.check_basic()
+            except SimulationError as found:
+                diagnosis = found.diagnosis | {"error": diagnosis["error"]}
+        if diagnosis is not None:
+            if "limits" not in diagnosis:
+                with np.errstate(all="ignore"):
+                    diagnosis["limits"] = {k: float(v) for k, v in self.limits().items()}
+            diagnosis["last_good"] = {"step": good.step, "time": good.t}
+            if self.last_good is not None:
+                with self.timer("output"):
+                    self.last_good(good)
         wall = time.perf_counter() - start
         solver = {"mean_iterations": iters / max(solves, 1), "unconverged_solves": unconverged,
                   "neighbour_rebuilds": self.search.builds}
         extra = {f"dt_limit_{k}_min": (float(v) if np.isfinite(v) else None) for k, v in self.limit_minima.items()}
+        extra |= self.guards.summary()
         return RunResult(status, st.step, wall, series, list(self.stages), dict(self.timer.totals), solver,
                          diagnosis, st, extra)

@@ -29,6 +29,7 @@ from pydantic_core import PydanticCustomError
 from .components import Component
 from .errors import StudyError, nearest
 from .figures import FIELDS, field_hint
+from .guards import GuardSettings
 from .params import Params, param
 from .registry import Registry, default_registry
 
@@ -92,6 +93,8 @@ class TimeSpec:
     policy: str = "fixed"
     dt_min: float | None = None
     on_limit: str = "stop"
+    guards: GuardSettings = GuardSettings()
+    """the thresholds of the guards checked after every step (:mod:`mpsph.guards`)"""
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,8 @@ class Study:
     """fields (keys of :data:`mpsph.figures.FIELDS`) drawn as a PNG for every snapshot"""
     reference_run: tuple[str, float] | None = None
     """(method label, spacing in m) of the reference run, if the study has one"""
+    stability_map: bool = False
+    """whether the report shows the stability map of the cases (:mod:`mpsph.stability_map`)"""
     render: tuple[str, ...] = ()
     """fields rendered with pyvista into the report (``figures.render``; :mod:`mpsph.render`)"""
     animation: str | None = "gif"
@@ -370,6 +375,8 @@ class Time(_Strict):
     samples: float | None = param(None, unit="s", description="metric sampling interval (default end/100)", gt=0)
     snapshots: Annotated[Any, PlainValidator(_snapshots, json_schema_input_type=list[float] | float | None)] = param(
         None, unit="s", description="times of particle output, or their interval (default: 11 from 0 to end)")
+    guards: GuardSettings = Field(default_factory=GuardSettings, description="thresholds of the checks after every "
+                                  "step that stop a case with a diagnosis (mpsph.guards)")
 
     @model_validator(mode="after")
     def _within_end(self) -> "Time":
@@ -540,6 +547,8 @@ def _build_study_model(registry: Registry) -> type[BaseModel]:
             "XDMF/HDF5 time series per case (particles.xdmf + particles.h5; needs the extra xdmf)")
         reference_run: ReferenceRun | None = Field(
             None, description="a finer run of one method as the reference where no data exist")
+        stability_map: bool = Field(False, description="the report shows the map of the cases: stable, unstable "
+                                    "with the guard that stopped it, or refused, with run times (mpsph.stability_map)")
 
         runs: list[Run] | None = Field(None, min_length=1, description="which methods run on which scenes and "
                                        "fluids, with their own time, metrics, resolutions (default: all on all)")
@@ -655,7 +664,7 @@ def _resolve(m: BaseModel, data: dict, file: str, base_dir: Path) -> Study:
     t = m.time
     time = TimeSpec(t.end, t.dt, t.cfl, t.samples if t.samples is not None else t.end / 100,
                     t.snapshots if t.snapshots is not None else tuple(t.end * k / 10 for k in range(11)),
-                    t.policy, t.dt_min, t.on_limit)
+                    t.policy, t.dt_min, t.on_limit, t.guards)
     methods = {label: MethodSpec(label, x.kernel, x.operators, x.free_surface, x.pressure, x.radii.model_dump(),
                                   x.viscous_step, x.wall_velocity)
                for label, x in m.methods.items()}
@@ -667,7 +676,8 @@ def _resolve(m: BaseModel, data: dict, file: str, base_dir: Path) -> Study:
                  render=tuple(dict.fromkeys(m.figures.render)) if m.figures else (),
                  animation=None if m.figures and m.figures.animation == "none" else
                  (m.figures.animation if m.figures else "gif"), xdmf="xdmf" in m.output_formats,
-                 reference_run=(m.reference_run.method, m.reference_run.spacing) if m.reference_run else None)
+                 reference_run=(m.reference_run.method, m.reference_run.spacing) if m.reference_run else None,
+                 stability_map=m.stability_map)
 
 
 # --- several scenes and fluids, runs and sweeps ------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 import mpsph
+from mpsph.guards import GuardSettings
 from mpsph.simulation import Method, Simulation
 from mpsph_plugins.mps_koshizuka_oka_1996 import MPSOperators, MPSPressurePoisson, MPSWeight
 from mpsph_plugins.number_density_surface import NumberDensitySurface
@@ -58,8 +59,9 @@ def test_no_free_surface_no_detection():
     """A scene without a free surface: the detector is never called, and the pressure is still solved.
 
     The tank is open at the top, so without a free-surface condition its top row is thrown off: a
-    particle passes 10 m/s (l0/dt) at step 45, which the advection guard stops (asserted below). The
-    stage test itself runs with on_limit "continue"."""
+    particle passes 10 m/s (l0/dt) at step 45; the kinetic-energy guard (mpsph.guards) stops it before
+    that, and the advection limit without the guards (asserted below). The stage test itself runs with
+    on_limit "continue" and the guards off."""
     scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
     scene.free_surface = False
 
@@ -70,8 +72,12 @@ def test_no_free_surface_no_detection():
     guarded = _sim(scene, Newtonian())
     guarded.method.free_surface = Refuse()
     stopped = guarded.run()
+    assert stopped.status == "failed" and stopped.diagnosis["guard"] == "kinetic energy without a source"
+    unguarded = _sim(scene, Newtonian(), guards=GuardSettings(enabled=False))
+    unguarded.method.free_surface = Refuse()
+    stopped = unguarded.run()
     assert stopped.status == "failed" and stopped.diagnosis["guard"] == "time step above the advection limit"
-    sim = _sim(scene, Newtonian(), on_limit="continue")
+    sim = _sim(scene, Newtonian(), on_limit="continue", guards=GuardSettings(enabled=False))
     sim.method.free_surface = Refuse()
     result = sim.run()
     assert result.status == "finished", result.diagnosis

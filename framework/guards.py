@@ -1,0 +1,283 @@
+"""Guards: checks after every step that stop a case whose state is no longer a solution.
+
+Each guard raises :class:`~mpsph.errors.SimulationError` with a diagnosis: the guard, the step,
+the time (s), the first particles at fault and their count, what was measured against which limit,
+and the time-step limits at that moment (:meth:`mpsph.simulation.Simulation.limits`). The time
+loop then writes the last state that passed every guard (``last_good``) and marks the case failed.
+
+The guards, in the order they are checked (thresholds in :class:`GuardSettings`, a study's
+``guards:`` section):
+
+- **non-finite values**: a position, velocity or pressure is NaN or infinite.
+- **particles left the domain**: a fluid particle outside the scene's domain (open axes).
+- **particle through a wall**: a fluid particle more than ``wall_penetration`` l0 beyond the wall
+  surface. The test: for the nearest solid particle j (wall or dummy, within ``0.75 l0``, the
+  half-diagonal of a lattice cell plus a margin, so that a particle *beside* a wall's end, e.g.
+  under a lifted gate, does not count) with surface point s_j (``SceneData.surface``, moved with the
+  walls) and inward normal n_j = (s_j - x_j)/|s_j - x_j|, the depth (s_j - x_i) . n_j. A fluid
+  particle in contact sits about l0/2 *in front of* the surface (depth -l0/2); a depth of +l0/2 puts
+  it on the first layer of wall particles. Needs the scene's surface points; skipped without them.
+- **number density blow-up / collapse**: n_i/n0 with the method's own number density at the
+  operator radius (:meth:`OperatorSet.number_density`, n0 its lattice value). Blow-up: a fluid
+  particle above ``density_high`` (an incompressible projection keeps n near n0 to a few percent; a
+  cluster at 1.5 n0 has its neighbours at 0.8 l0, where the pressure solve has lost control).
+  Collapse: the *median* over the fluid below ``density_low`` (a particle on a flat free surface
+  has about 0.5-0.6 n0, a splash droplet less, but the median particle of an incompressible fluid
+  is an interior one near n0: a median of 0.4 means the fluid has come apart).
+- **pressure solve not converging**: ``unconverged_solves`` consecutive solves whose
+  :class:`~mpsph.components.SolveInfo` says ``converged`` is False.
+- **kinetic energy without a source**: KE of the fluid (0.5 rho l0^d sum |u|^2, J/m in 2D) above
+  ``energy_factor`` (E_k(0) + W_g + E_w) + E_floor, where W_g = sum m g . (x - x_0) is the work of
+  gravity accumulated step by step (periodic wraps removed; its largest value so far, since a
+  projection method stores a little energy in compression and gives it back), E_w = 0.5 M U_w^2 bounds what moving
+  walls of the largest speed U_w can give a viscous fluid (no fluid particle of a wall-driven
+  viscous flow outruns the fastest wall), and E_floor = 0.5 M (``noise_floor`` sqrt(g l0))^2 keeps
+  round-off of a fluid at rest from counting.
+- **velocity noise**: in a flow that should be smooth, the r.m.s. over interior fluid particles
+  (not on the free surface, n/n0 >= 0.9) of u_i - <u>_i, <u>_i the kernel-weighted mean of the
+  neighbours' velocities (walls at their velocity), above ``noise_ratio`` times the r.m.s. of <u>_i
+  plus ``noise_floor`` sqrt(g l0) (the still MPS hydrostatic tank at l0 = 5 mm has an r.m.s. noise
+  of 0.016 m/s = 0.07 sqrt(g l0) from its pressure noise, the floor is 0.2). A smooth field differs from its local mean by O(re^2 lap u),
+  a few percent of u at re/L = 0.2; the checkerboard mode that a too-large explicit viscous step
+  excites differs by its own amplitude. The noise a shear-thinning fluid turns into past the
+  explicit viscous limit (REFERENCE.md section 7: 2.5e-3 to 0.06 m/s against 6e-5 m/s when stable)
+  does not blow up, so the non-finite guard alone would miss it.
+
+The largest value each guard measured over the run goes into the summary (``guard_*_max``).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import SimulationError
+from .params import Params, param
+from .state import FLUID
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .components import SolveInfo
+    from .simulation import Simulation
+
+
+class GuardSettings(Params):
+    """The ``guards`` section of a study: which checks stop a case, and their thresholds."""
+
+    enabled: bool = param(True, unit="1", description="run the guards after every step (false: only the "
+                          "non-finite and domain checks)")
+    wall_penetration: float = param(
+        0.5, unit="l0", gt=0.0, description="depth beyond the wall surface at which a fluid particle has passed "
+        "through the wall (0.5: on the first layer of wall particles; a particle in contact sits 0.5 in front)")
+    density_high: float = param(
+        1.5, unit="1", gt=1.0, description="n/n0 of a fluid particle above which the number density has blown up "
+        "(neighbours at about 0.8 l0 all round)")
+    density_low: float = param(
+        0.4, unit="1", gt=0.0, lt=1.0, description="median n/n0 of the fluid below which it has collapsed "
+        "(a flat free surface has about 0.5-0.6, the interior 1)")
+    unconverged_solves: int = param(
+        10, unit="1", ge=1, description="consecutive pressure solves that did not converge before the case stops")
+    energy_factor: float = param(
+        2.0, unit="1", gt=1.0, description="kinetic energy of the fluid allowed, as a multiple of the energy put "
+        "in (initial kinetic energy, work of gravity, the moving-wall bound)")
+    noise_ratio: float = param(
+        1.0, unit="1", gt=0.0, description="r.m.s. velocity noise (u_i minus its neighbours' mean) allowed, as a "
+        "fraction of the r.m.s. mean velocity")
+    noise_floor: float = param(
+        0.2, unit="1", ge=0.0, description="velocity (as a multiple of sqrt(g l0), or of the fastest wall's speed "
+        "if larger) below which noise and kinetic energy do not count: the r.m.s. velocity of the MPS hydrostatic "
+        "tank, a fluid that should be at rest, is 0.07 sqrt(g l0) from its pressure noise")
+    noise_start: int = param(
+        0, unit="1", ge=0, description="steps before the noise guard starts (the floor already covers the start-up "
+        "of a fluid released at rest)")
+
+
+class Guards:
+    """The guards of one simulation; :meth:`check` after every step, :attr:`maxima` the measured extremes."""
+
+    def __init__(self, sim: Simulation, settings: GuardSettings | None = None) -> None:
+        self.sim, self.settings = sim, settings or GuardSettings()
+        st, scene = sim.state, sim.scene
+        self.fluid = st.kind == FLUID
+        self.mass = sim.rho * scene.l0 ** scene.dim  # kg (per m in 2D)
+        self.n_fluid = int(self.fluid.sum())
+        g = float(np.linalg.norm(scene.gravity))
+        wall_speed = float(np.max(np.linalg.norm(st.u[~self.fluid], axis=1), initial=0.0))
+        self.u_floor = self.settings.noise_floor * max(np.sqrt(g * scene.l0), wall_speed)
+        self.e0 = self._kinetic()
+        self.e_walls = 0.5 * self.mass * self.n_fluid * wall_speed ** 2
+        self.work = 0.0  # J (per m in 2D): work of gravity on the fluid so far
+        self.work_max = 0.0  # its largest value so far (a projection stores some energy in compression)
+        self.unconverged = 0
+        self.maxima: dict[str, float] = {}
+        solid = ~self.fluid
+        self._walls = None
+        if sim.surface is not None and np.any(solid):
+            ok = solid & np.all(np.isfinite(sim.surface), axis=1)
+            normal = sim.surface[ok] - st.x[ok]
+            length = np.linalg.norm(normal, axis=1)
+            keep = length > 1e-9 * scene.l0  # a particle on the surface has no normal of its own
+            self._walls = np.flatnonzero(ok)[keep], normal[keep] / length[keep, None]
+            self._tree = None if sim.moving_walls else cKDTree(st.x[self._walls[0]])
+
+    # ------------------------------------------------------------------ measures
+    def _kinetic(self) -> float:
+        u = self.sim.state.u[self.fluid]
+        return 0.5 * self.mass * float(np.einsum("na,na->", u, u))
+
+    def _note(self, name: str, value: float) -> None:
+        if np.isfinite(value):
+            self.maxima[name] = max(self.maxima.get(name, -np.inf), float(value))
+
+    def _stop(self, guard: str, particles: np.ndarray, limit: str, **measured: Any) -> None:
+        st = self.sim.state
+        particles = np.asarray(particles, dtype=int)
+        raise SimulationError({"guard": guard, "step": st.step, "time": st.t, "particles": particles[:10].tolist(),
+                               "count": int(particles.size), "limit": limit,
+                               **{k: float(v) for k, v in measured.items()},
+                               "limits": {k: float(v) for k, v in self.sim.limits().items()}})
+
+    def accumulate(self) -> None:
+        """Add this step's work of gravity: m g . (x^{n+1} - x^n) over the fluid, wraps removed."""
+        sim = self.sim
+        x_old = sim.ctx.previous[0][self.fluid]
+        dx = sim.state.x[self.fluid] - x_old
+        period = sim.scene.period
+        if np.any(period > 0):
+            box = np.where(period > 0, period, 1.0)
+            dx = dx - np.where(period > 0, box * np.round(dx / box), 0.0)
+        self.work += self.mass * float(dx.sum(axis=0) @ sim.scene.gravity)
+        self.work_max = max(self.work_max, self.work)
+
+    # ------------------------------------------------------------------ the checks
+    def check_basic(self) -> None:
+        """Non-finite values and particles out of the domain (always on)."""
+        st, scene = self.sim.state, self.sim.scene
+        bad = ~(np.all(np.isfinite(st.x), axis=1) & np.all(np.isfinite(st.u), axis=1) & np.isfinite(st.p))
+        if np.any(bad):
+            self._stop("non-finite values", np.flatnonzero(bad), "positions, velocities and pressures must be finite")
+        lo, hi = scene.domain
+        open_axes = scene.period == 0
+        out = self.fluid & np.any(((st.x < lo) | (st.x > hi))[:, open_axes], axis=1)
+        if np.any(out):
+            self._stop("particles left the domain", np.flatnonzero(out), f"domain {lo.tolist()} to {hi.tolist()} m")
+
+    def check(self, info: SolveInfo | None = None) -> None:
+        """Every guard on the state after a step; ``info`` is that step's pressure-solve report."""
+        self.check_basic()
+        if not self.settings.enabled:
+            return
+        self._walls_check()
+        self._density_check()
+        if info is not None:
+            self.unconverged = 0 if info.converged else self.unconverged + 1
+            self._note("unconverged_run", self.unconverged)
+            if self.unconverged >= self.settings.unconverged_solves:
+                self._stop("pressure solve not converging", np.array([], dtype=int),
+                           f"{self.unconverged} consecutive unconverged solves (limit "
+                           f"{self.settings.unconverged_solves}); last residual {info.residual:.3g} after "
+                           f"{info.iterations} iterations", residual=info.residual)
+        self._noise_check()  # before the energy: a growing checkerboard trips both, the noise says what it is
+        self._energy_check()
+
+    def _walls_check(self) -> None:
+        if self._walls is None:
+            return
+        sim, l0 = self.sim, self.sim.scene.l0
+        st = sim.state
+        index, normal = self._walls
+        tree = self._tree if self._tree is not None else cKDTree(st.x[index])
+        fluid = np.flatnonzero(self.fluid)
+        dist, nearest = tree.query(st.x[fluid], distance_upper_bound=1.5 * l0)
+        near = np.isfinite(dist)
+        if not np.any(near):
+            return
+        j = nearest[near]
+        depth = np.einsum("na,na->n", sim.surface[index[j]] - st.x[fluid[near]], normal[j]) / l0
+        self._note("wall_penetration", float(depth.max()))  # about -0.5 for a particle in contact
+        through = (depth > self.settings.wall_penetration) & (dist[near] <= 0.75 * l0)
+        if np.any(through):
+            order = np.argsort(-depth[through])
+            self._stop("particle through a wall", fluid[near][through][order],
+                       f"depth beyond the wall surface {depth[through].max():.3g} l0 > "
+                       f"{self.settings.wall_penetration:g} l0", depth=depth[through].max())
+
+    def _number_density(self) -> tuple[Any, np.ndarray]:
+        sim = self.sim
+        pairs = sim.ctx.pairs("operators")  # cached for the next step's viscous stage
+        ops = sim.method.operators
+        return pairs, ops.number_density(pairs) / ops.reference_density(pairs.re)
+
+    def _density_check(self) -> None:
+        pairs, ratio = self._number_density()
+        self._ratio = ratio
+        r = ratio[self.fluid]
+        if r.size == 0:
+            return
+        fluid = np.flatnonzero(self.fluid)
+        high, median = float(r.max()), float(np.median(r))
+        self._note("density_high", high)
+        self._note("density_low", -median)  # the smallest median, stored negated as a maximum
+        if high > self.settings.density_high:
+            over = r > self.settings.density_high
+            self._stop("number density blow-up", fluid[over][np.argsort(-r[over])],
+                       f"n/n0 = {high:.3g} > {self.settings.density_high:g}", density_ratio=high)
+        if median < self.settings.density_low:
+            under = r < self.settings.density_low
+            self._stop("number density collapse", fluid[under][np.argsort(r[under])],
+                       f"median n/n0 of the fluid {median:.3g} < {self.settings.density_low:g}", density_ratio=median)
+
+    def _energy_check(self) -> None:
+        ke = self._kinetic()
+        budget = self.e0 + self.work_max + self.e_walls
+        floor = 0.5 * self.mass * self.n_fluid * self.u_floor ** 2
+        allowed = self.settings.energy_factor * budget + floor
+        self._note("energy_ratio", ke / max(budget + floor, 1e-300))
+        if ke > allowed:
+            u = np.linalg.norm(self.sim.state.u[self.fluid], axis=1)
+            self._stop("kinetic energy without a source", np.flatnonzero(self.fluid)[np.argsort(-u)[:10]],
+                       f"kinetic energy {ke:.4g} J > {self.settings.energy_factor:g} x energy put in {budget:.4g} J "
+                       f"+ floor {floor:.3g} J (per m in 2D)", kinetic_energy=ke, energy_in=budget)
+
+    def noise(self) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(r.m.s. of u_i - <u>_i, r.m.s. of <u>_i, the interior particles, |u_i - <u>_i| there), m/s."""
+        sim = self.sim
+        st = sim.state
+        pairs = sim.ctx.pairs("operators")
+        rows = pairs.rows()
+        w = pairs.w
+        total = np.bincount(rows, weights=w, minlength=st.n)
+        mean = np.stack([np.bincount(rows, weights=w * st.u[pairs.indices, a], minlength=st.n)
+                         for a in range(st.dim)], axis=1) / np.maximum(total, 1e-300)[:, None]
+        ratio = getattr(self, "_ratio", None)
+        interior = self.fluid & ~st.surface & (total > 0)
+        if ratio is not None:
+            interior &= ratio >= 0.9
+        idx = np.flatnonzero(interior)
+        dev = np.linalg.norm(st.u[idx] - mean[idx], axis=1)
+        if idx.size == 0:
+            return 0.0, 0.0, idx, dev
+        smooth = float(np.sqrt(np.mean(np.einsum("na,na->n", mean[idx], mean[idx]))))
+        return float(np.sqrt(np.mean(dev ** 2))), smooth, idx, dev
+
+    def _noise_check(self) -> None:
+        if self.sim.state.step < self.settings.noise_start:
+            return
+        rms, smooth, idx, dev = self.noise()
+        allowed = self.settings.noise_ratio * smooth + self.u_floor
+        self._note("noise", rms)
+        self._note("noise_ratio", rms / max(smooth, self.u_floor, 1e-300))
+        if rms > allowed:
+            self._stop("velocity noise", idx[np.argsort(-dev)],
+                       f"r.m.s. velocity noise {rms:.3g} m/s > {self.settings.noise_ratio:g} x r.m.s. mean velocity "
+                       f"{smooth:.3g} m/s + floor {self.u_floor:.3g} m/s", noise=rms, mean_velocity=smooth)
+
+    def summary(self) -> dict[str, float | None]:
+        """The largest value each guard measured (``guard_<name>_max``; the density median as its minimum)."""
+        out: dict[str, float | None] = {}
+        for k, v in self.maxima.items():
+            if k == "density_low":
+                out["guard_density_median_min"] = -v
+            else:
+                out[f"guard_{k}_max"] = v
+        return out

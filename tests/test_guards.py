@@ -1,0 +1,168 @@
+"""The guards (mpsph.guards): each fires on a case built to trip it, none on a calm one.
+
+Calm case: the hydrostatic tank (studies/hydrostatic_tank.yaml) with classic MPS at l0 = 0.01 m,
+water at rest, 0.1 s. Each tripping case is that tank (or a small free block) with one thing broken.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import STUDIES, load
+from mpsph.guards import GuardSettings
+from mpsph.output import read_pvd, read_snapshot
+from mpsph.runner import build_method, run_study
+from mpsph.scene import SceneData, lattice
+from mpsph.simulation import Simulation
+from mpsph.state import FLUID
+from mpsph.study import parse_study
+
+L0 = 0.01  # m
+
+
+def tank(registry, method="classic_mps"):
+    study = load("hydrostatic_tank.yaml", registry)
+    scene = study.scene.create(registry).build(L0)
+    return study, scene, build_method(study.methods[method], registry)
+
+
+def simulate(registry, scene=None, method=None, *, rheology=None, dt=5e-4, end=0.1, **kw):
+    study, tank_scene, tank_method = tank(registry)
+    sim = Simulation(scene if scene is not None else tank_scene, density=1000.0,
+                     rheology=rheology if rheology is not None else study.fluid.rheology.create(registry),
+                     method=method if method is not None else tank_method, dt=dt, end=end, **kw)
+    return sim, sim.run()
+
+
+def test_no_guard_fires_on_the_still_tank_and_the_measures_are_far_from_the_limits(registry):
+    sim, result = simulate(registry)
+    assert result.status == "finished", result.diagnosis
+    g, s = result.extra, GuardSettings()
+    assert g["guard_density_high_max"] < 1.1 < s.density_high  # n/n0 stays within 10% in a tank at rest
+    assert g["guard_density_median_min"] > 0.95
+    assert g["guard_wall_penetration_max"] < 0.0  # every particle in front of the walls
+    assert g["guard_energy_ratio_max"] < 1.0 < s.energy_factor
+    assert g["guard_noise_max"] < 0.2 * np.sqrt(9.81 * L0)
+
+
+def test_non_finite_values_stop_the_case_naming_the_particle(registry):
+    # a NaN velocity makes the next positions NaN, and the stage that meets them first (the neighbour
+    # search of the pressure stage) fails: the diagnosis is still the guard's, with the stage's error
+    _, scene, _ = tank(registry)
+    scene.u[5] = [np.nan, 0.0]
+    _, result = simulate(registry, scene)
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "non-finite values" and 5 in d["particles"], d
+    assert d["step"] == 0 and "error" in d and set(d["limits"]) >= {"advection", "acceleration"}
+
+
+def test_a_particle_inside_the_floor_is_through_a_wall(registry):
+    _, scene, _ = tank(registry)
+    i = int(np.flatnonzero(scene.kind == FLUID)[4])
+    scene.x[i] = [0.05, -1.0 * L0]  # one spacing under the floor surface y = 0, between wall layers
+    _, result = simulate(registry, scene, dt=1e-4, end=1e-3)
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "particle through a wall", d
+    assert d["particles"][0] == i and d["depth"] > 0.5 and d["step"] == 1
+
+
+def test_a_cluster_is_a_number_density_blow_up(registry):
+    _, scene, _ = tank(registry)
+    fluid = np.flatnonzero(scene.kind == FLUID)
+    centre = scene.x[fluid[55]]
+    ring = centre + 0.15 * L0 * np.stack([np.cos(np.arange(6)), np.sin(np.arange(6))], axis=1)
+    scene = dataclasses.replace(scene, x=np.vstack([scene.x, ring]), kind=np.concatenate([scene.kind, np.zeros(6, np.int8)]),
+                                u=None, surface=np.vstack([scene.surface, np.full((6, 2), np.nan)]))
+    _, result = simulate(registry, scene, dt=1e-5, end=1e-4)
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "number density blow-up", d
+    assert d["density_ratio"] > 1.5 and d["step"] == 1
+
+
+def test_a_block_spread_to_twice_the_spacing_is_a_number_density_collapse(registry):
+    x = lattice([0.0, 0.0], [0.2, 0.2], 2 * L0)  # particles 2 l0 apart, the method told l0
+    scene = SceneData(x, np.zeros(len(x), np.int8), L0, [0.0, 0.0], (np.array([-1.0, -1.0]), np.array([1.0, 1.0])))
+    _, result = simulate(registry, scene, dt=1e-4, end=1e-3)
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "number density collapse", d
+    assert d["density_ratio"] < 0.4 and d["step"] == 1
+
+
+def test_pressure_solves_that_never_converge_stop_after_the_set_count(registry):
+    study, scene, method = tank(registry)
+    spec = study.methods["classic_mps"].pressure
+    method.pressure = dataclasses.replace(spec, params=spec.params.model_copy(
+        update={"max_iterations": 1, "rtol": 1e-14})).create(registry)
+    _, result = simulate(registry, scene, method, guards=GuardSettings(unconverged_solves=3))
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "pressure solve not converging", d
+    assert d["step"] == 3 and "3 consecutive" in d["limit"]
+
+
+class AntiViscous:
+    """A fault: a Newtonian law with a negative viscosity (Pa s), which feeds energy into a shear flow."""
+
+    name, needs_strain_rate = "anti_viscous", False
+
+    def __init__(self, mu):
+        self.mu = mu
+
+    def viscosity(self, shear_rate):
+        return np.full(np.shape(shear_rate), self.mu)
+
+    def max_viscosity(self):
+        return abs(self.mu)
+
+
+def test_kinetic_energy_growing_without_a_source_stops_the_case(registry):
+    # a periodic box without walls or gravity, a shear wave u_x = U sin(2 pi y / L): with mu < 0 it grows
+    # as exp(2 |nu| k^2 t), doubling its kinetic energy in ln 2 / (2 |nu| k^2) = 8.8 ms for nu = -0.04 m^2/s
+    side = 0.2
+    x = lattice([0.0, 0.0], [side, side], L0)
+    u = np.column_stack([0.1 * np.sin(2 * np.pi * x[:, 1] / side), np.zeros(len(x))])
+    scene = SceneData(x, np.zeros(len(x), np.int8), L0, [0.0, 0.0], (np.zeros(2), np.full(2, side)),
+                      free_surface=False, u=u, period=np.full(2, side))
+    _, _, method = tank(registry)
+    sim, result = simulate(registry, scene, method, rheology=AntiViscous(-40.0), dt=1e-4, end=0.05, on_limit="continue")
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "kinetic energy without a source", d
+    assert d["kinetic_energy"] > 2.0 * d["energy_in"] and 0.004 < d["time"] < 0.02
+
+
+def test_velocity_noise_of_an_explicit_step_past_its_limit_is_caught_before_anything_blows_up(registry, tmp_path):
+    # water 1.5e5 times more viscous: mu = 150 Pa s, explicit limit 0.514 l0^2/nu = 3.4e-4 s (MPS, re = 2.1 l0),
+    # dt = 5e-4 s = 1.46 times it; the checkerboard grows by |1 - 2 x 1.46| = 1.9 a step
+    study = load("hydrostatic_tank.yaml", registry, end=0.05, samples=0.01, snapshots=(0.0, 0.05), on_limit="continue")
+    raw = copy.deepcopy(study.raw) | {"resolutions": [L0]}
+    raw["fluid"]["rheology"] = {"name": "newtonian", "viscosity": 150.0}
+    raw["time"] |= {"end": 0.05, "samples": 0.01, "snapshots": [0.0, 0.05], "on_limit": "continue"}
+    raw["methods"] = {"classic_mps": raw["methods"]["classic_mps"]}
+    row = run_study(parse_study(raw, file="noisy.yaml", base_dir=STUDIES, registry=registry), tmp_path, quiet=True).rows[0]
+    d = row["diagnosis"]
+    assert row["status"] == "failed" and d["guard"] == "velocity noise", d
+    assert d["noise"] > d["mean_velocity"] and d["noise"] < 10.0  # caught while finite and small
+    assert d["limits"]["viscous"] == pytest.approx(0.514 * L0**2 / 0.15, rel=0.02)
+    # the last good state is written beside the snapshots so far, and named in case.json
+    folder = tmp_path / "classic_mps" / f"l0={L0:g}"
+    (t, vtu), = read_pvd(folder / "last_good.pvd")
+    assert t == pytest.approx(d["last_good"]["time"]) and d["last_good"]["step"] == d["step"] - 1
+    x, fields = read_snapshot(vtu, dim=2)
+    assert np.all(np.isfinite(fields["velocity"])) and len(x) == row["particles"]
+    assert [p.name for _, p in read_pvd(folder / "particles.pvd")] == ["particles_00000.vtu"]
+
+
+def test_the_guards_section_is_validated_with_units(registry):
+    from mpsph.errors import StudyError
+
+    raw = copy.deepcopy(load("hydrostatic_tank.yaml", registry).raw)
+    raw["time"]["guards"] = {"density_hihg": 2.0, "energy_factor": 0.5}
+    with pytest.raises(StudyError) as err:
+        parse_study(raw, file="bad.yaml", base_dir=STUDIES, registry=registry)
+    text = str(err.value)
+    assert "time.guards.density_hihg: unknown key 'density_hihg'; did you mean 'density_high'?" in text
+    assert "time.guards.energy_factor: must be > 1" in text
+    raw["time"]["guards"] = {"density_high": 2.0}
+    assert parse_study(raw, file="ok.yaml", base_dir=STUDIES, registry=registry).time.guards.density_high == 2.0
