@@ -119,8 +119,7 @@ def map_figure(rows: list[dict[str, Any]], path: str | Path, title: str = "") ->
               loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     if title:
         ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
+    fig.savefig(path, dpi=120, format="png", bbox_inches="tight")  # room for long row labels
     plt.close(fig)
     return Path(path)
 
