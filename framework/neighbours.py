@@ -105,19 +105,16 @@ def _sort_rows(indptr, indices):
 
 
 @nb.njit(cache=True, parallel=True)
-def _filter(x, radii, cand_ptr, cand_idx, period):
-    """Pairs closer than each of ``radii`` (descending) among the candidates, in one pass over them.
-
-    Returns (indptr (R, n+1), indices, rij, r): the pairs of radius q are the slices from
-    ``indptr[q, 0]`` on, row i at ``indptr[q, i]:indptr[q, i+1]``, with rij = x_j - x_i (minimum
-    image) and r = |rij|; rows keep the candidates' (ascending) order. The squared distance of each
-    candidate is computed once and kept for the filling pass.
-    """
+def _filter(x, re, cand_ptr, cand_idx, period):
+    """Pairs closer than re among the candidates: CSR (indptr, indices, rij, r), rij = x_j - x_i
+    (minimum image), r = |rij|; rows keep the candidates' (ascending) order. The squared distance of
+    each candidate is computed once, in the counting pass, and kept for the filling one."""
     n, d = x.shape
-    nr = radii.shape[0]
+    re2 = re * re
     r2c = np.empty(cand_idx.shape[0])
-    counts = np.zeros((nr, n), dtype=np.int64)
+    counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
+        cnt = 0
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             j = cand_idx[k]
             r2 = 0.0
@@ -125,38 +122,24 @@ def _filter(x, radii, cand_ptr, cand_idx, period):
                 dx = _image(x[j, a] - x[i, a], period[a])
                 r2 += dx * dx
             r2c[k] = r2
-            for q in range(nr):
-                if r2 < radii[q] * radii[q]:
-                    counts[q, i] += 1
-                else:
-                    break
-    indptr = np.zeros((nr, n + 1), dtype=np.int64)
-    total = 0
-    for q in range(nr):
-        indptr[q, 0] = total
-        for i in range(n):
-            total += counts[q, i]
-            indptr[q, i + 1] = total
-    indices = np.empty(total, dtype=np.int64)
-    rij = np.empty((total, d))
-    r = np.empty(total)
-    cursor = indptr[:, :n].copy()
+            if r2 < re2:
+                cnt += 1
+        counts[i + 1] = cnt
+    indptr = np.cumsum(counts)
+    m = indptr[n]
+    indices = np.empty(m, dtype=np.int64)
+    rij = np.empty((m, d))
+    r = np.empty(m)
     for i in nb.prange(n):
+        pos = indptr[i]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            r2 = r2c[k]
-            if not r2 < radii[0] * radii[0]:
-                continue
-            j = cand_idx[k]
-            dist = np.sqrt(r2)
-            for q in range(nr):
-                if not r2 < radii[q] * radii[q]:
-                    break
-                p = cursor[q, i]
-                indices[p] = j
+            if r2c[k] < re2:
+                j = cand_idx[k]
+                indices[pos] = j
                 for a in range(d):
-                    rij[p, a] = _image(x[j, a] - x[i, a], period[a])
-                r[p] = dist
-                cursor[q, i] = p + 1
+                    rij[pos, a] = _image(x[j, a] - x[i, a], period[a])
+                r[pos] = np.sqrt(r2c[k])
+                pos += 1
     return indptr, indices, rij, r
 
 
@@ -348,7 +331,8 @@ class NeighbourSearch:
         return self.pairs_many(x, [re])[0]
 
     def pairs_many(self, x: np.ndarray, radii) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        """:meth:`pairs` for several radii (m) at once, in the order given: one pass over the candidates."""
+        """:meth:`pairs` for several radii (m) at once, in the order given: the candidates are filtered
+        once, for the largest."""
         radii = [float(re) for re in radii]
         if not radii:
             return []
@@ -359,12 +343,13 @@ class NeighbourSearch:
             raise ValueError("neighbour search got non-finite positions")
         self._update(x)
         period, _ = _periods(self.period, self.origin, x.shape[1])
+        # the largest radius from the candidates, each smaller one cut out of the one above it (a
+        # streaming pass: measured 2.8 ms for 4.1 l0 and 0.75 ms for 3.1 out of it, on the flagship's
+        # 3,256 particles, against 6.3 ms for one pass filling three lists)
         order = sorted(set(radii), reverse=True)
-        indptr, indices, rij, r = _filter(x, np.array(order), *self._cand, period)
-        out = {}
-        for q, re in enumerate(order):
-            lo, hi = indptr[q, 0], indptr[q, -1]
-            out[re] = (indptr[q] - lo, indices[lo:hi], rij[lo:hi], r[lo:hi])
+        out = {order[0]: _filter(x, order[0], *self._cand, period)}
+        for bigger, re in zip(order, order[1:]):
+            out[re] = _subset(*out[bigger], re)
         return [out[re] for re in radii]
 
     @staticmethod
