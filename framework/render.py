@@ -16,6 +16,7 @@ display, the VTK window is EGL's (``VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow
 """
 from __future__ import annotations
 
+import inspect
 import json
 import os
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ BAR_TITLES = {"mu": "viscosity mu (Pa s)", "p": "pressure p (Pa)", "speed": "spe
 WALL_COLOUR, DUMMY_COLOUR = "#9a9a9a", "#5e5e5e"
 #: Largest picture width in pixels; the height follows the domain's aspect ratio.
 WIDTH = 1600
-MIN_WIDTH, MAX_PARTICLES_HEIGHT, MIN_PARTICLES_HEIGHT = 480, 1100, 120
+MIN_WIDTH, MAX_PARTICLES_HEIGHT, MIN_PARTICLES_HEIGHT = 480, 700, 120
 #: Pixels above the particles (time, title) and below them (colour bar).
 TOP_PX, BAR_PX = 50, 110
 
@@ -133,13 +134,14 @@ def _view(points: list[np.ndarray], kinds: list[np.ndarray], dim: int, l0: float
     axes = (0, 2) if solid or (np.ptp(allx[:, 1]) == 0 and np.ptp(allx[:, 2]) > 0) else (0, 1)
     lo = np.maximum(fluid.min(axis=0) - 3 * l0, allx.min(axis=0) - l0)
     hi = np.minimum(fluid.max(axis=0) + 3 * l0, allx.max(axis=0) + l0)
-    w, h = max(hi[axes[0]] - lo[axes[0]], l0), max(hi[axes[1]] - lo[axes[1]], l0)
+    flo, fhi = lo - l0 / 2, hi + l0 / 2  # the frame holds the whole disc of a particle at the edge
+    w, h = fhi[axes[0]] - flo[axes[0]], fhi[axes[1]] - flo[axes[1]]
     scale = width_px / w  # pixels per metre
     if h * scale > MAX_PARTICLES_HEIGHT * width_px / WIDTH:  # a tall domain: keep the height, narrow the picture
         scale = MAX_PARTICLES_HEIGHT * width_px / WIDTH / h
     width = int(max(min(MIN_WIDTH, width_px), w * scale))
     height = int(max(MIN_PARTICLES_HEIGHT, h * scale) + TOP_PX + BAR_PX)
-    centre = (lo + hi) / 2
+    centre = (flo + fhi) / 2
     centre[axes[1]] += (TOP_PX - BAR_PX) / (2 * scale) - max(0.0, MIN_PARTICLES_HEIGHT - h * scale) / (2 * scale)
     return _View(axes, centre, height / (2 * scale), (width, height), 3 if solid else 2, lo, hi)
 
@@ -170,7 +172,7 @@ def _draw(pl, x: np.ndarray, fields: dict[str, np.ndarray], key: str, style: Fie
     """Put one snapshot on the plotter ``pl`` (cleared first)."""
     import pyvista as pv
 
-    pl.clear()
+    pl.clear(render=False) if "render" in inspect.signature(pl.clear).parameters else pl.clear()
     keep = view.inside(x)
     x, fields = x[keep], {k: np.asarray(v)[keep] for k, v in fields.items()}
     kind = fields["kind"].astype(int)
@@ -179,7 +181,7 @@ def _draw(pl, x: np.ndarray, fields: dict[str, np.ndarray], key: str, style: Fie
     for k, colour in ((WALL, WALL_COLOUR), (DUMMY, DUMMY_COLOUR)):
         sel = kind == k
         if sel.any():
-            pl.add_mesh(pv.PolyData(x[sel]), color=colour, **common)
+            pl.add_mesh(pv.PolyData(x[sel]), color=colour, render=False, **common)  # drawn with the rest
     fluid = kind == FLUID
     if fluid.any():
         v = _values({style.vtu: fields[style.vtu]}, style)[fluid]
@@ -220,6 +222,10 @@ def render_case(case: str | Path, fields: tuple[str, ...] | list[str] = ("p",), 
     at ``fps`` frames per second, in ``out`` (default: the case folder), at most ``width`` pixels wide.
     ``reuse``: a field whose pictures all exist and are newer than ``particles.pvd`` is not drawn again.
     Returns what was written (or reused)."""
+    if animation not in (None, "gif", "mp4"):
+        raise MpsphError(f"unknown animation format {animation!r}; valid: gif, mp4")
+    if animation == "mp4":
+        _need_ffmpeg()
     reason = available()
     if reason:
         raise MpsphError(reason)
@@ -227,8 +233,6 @@ def render_case(case: str | Path, fields: tuple[str, ...] | list[str] = ("p",), 
 
     case = Path(case)
     keys = [field_name(f) for f in fields]
-    if animation not in (None, "gif", "mp4"):
-        raise MpsphError(f"unknown animation format {animation!r}; valid: gif, mp4")
     out = Path(out) if out is not None else case
     out.mkdir(parents=True, exist_ok=True)
     snapshots = read_pvd(case / "particles.pvd")
@@ -276,6 +280,13 @@ def render_case(case: str | Path, fields: tuple[str, ...] | list[str] = ("p",), 
     return result
 
 
+def _need_ffmpeg() -> None:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise MpsphError("an MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use --animation gif") from None
+
+
 def _animate(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     """Write ``frames`` (H, W, 3) uint8 as a looping GIF or an MP4 (needs imageio-ffmpeg)."""
     import imageio.v2 as imageio
@@ -283,10 +294,7 @@ def _animate(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     if path.suffix == ".gif":
         imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
         return path
-    try:
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError:
-        raise MpsphError("an MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use --animation gif") from None
+    _need_ffmpeg()
     even = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]  # H.264 wants even sizes
     imageio.mimsave(path, even, fps=fps, macro_block_size=1)
     return path

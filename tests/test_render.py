@@ -113,3 +113,9 @@ def test_render_of_a_folder_without_a_run_is_one_clear_error(tmp_path, capsys):
     with pytest.raises(MpsphError, match="did you mean 'p'"):
         field_name("pres")
     assert json.dumps(field_name("velocity")) == '"speed"'
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:  # without ffmpeg an MP4 is refused before anything is drawn
+        _tiny_case(tmp_path / "m" / "l0=0.01", steps=1)
+        assert main(["render", str(tmp_path / "m" / "l0=0.01"), "--animation", "mp4"]) == 2
+        assert "imageio-ffmpeg" in capsys.readouterr().err
