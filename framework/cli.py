@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 from .errors import MpsphError, PluginError, StudyError
@@ -243,16 +244,17 @@ def parser() -> argparse.ArgumentParser:
     formatter = argparse.RawDescriptionHelpFormatter
     p = argparse.ArgumentParser(
         prog="mpsph", formatter_class=formatter, epilog=EPILOG,
-        description="Compare particle methods (classic MPS, the SPH-kernel MPS of Xiang & Chen 2012, ISPH) on "
-                    "free-surface flows: run YAML studies, rebuild their reports, render their snapshots, list the "
-                    "installed plugins and the study schema.")
+        description=textwrap.fill("Compare particle methods (classic MPS, the SPH-kernel MPS of Xiang & Chen 2012, "
+                                  "ISPH) on free-surface flows: run YAML studies, rebuild their reports, render their "
+                                  "snapshots, list the installed plugins and the study schema.", 88))
     p.add_argument("--version", action="version", version=f"mpsph {_package_version()}")
     _verbosity(p, top=True)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
                            help="what to do (mpsph COMMAND --help for its options)")
 
     def command(name: str, help: str, description: str, func) -> argparse.ArgumentParser:
-        c = sub.add_parser(name, help=help, description=description, epilog=EPILOG, formatter_class=formatter)
+        c = sub.add_parser(name, help=help, description=textwrap.fill(description, 88), epilog=EPILOG,
+                           formatter_class=formatter)
         c.set_defaults(func=func)
         _verbosity(c, top=False)
         return c
