@@ -112,8 +112,8 @@ def test_adaptive_explicit_mps_follows_the_limit_at_5mm_and_1e4_mu_b_like_the_im
 @pytest.mark.slow
 def test_tau_b_zero_matches_the_newtonian_fluid(registry, tmp_path):
     study = row_study(registry, 1, methods=["mps_explicit"], resolutions=[0.01],
-                      time={"end": 0.03, "samples": 0.005, "snapshots": [0.03]}, sweep={"time.policy": ["fixed"]})
-    first = 0.2 - 0.5 * 0.01  # m: the front particle's centre at t = 0 (the column is 0.2 m long)
+                      time={"end": 0.05, "samples": 0.005, "snapshots": [0.05]}, sweep={"time.policy": ["fixed"]})
+    first = 0.2  # m: the front at t = 0 (the column is 0.2 m long; the metric adds l0/2 to the last centre)
     rows = {r["fluid_name"]: r for r in run_study(study, tmp_path, quiet=True).rows}
     tau0, newtonian = rows["bingham_tau0"], rows["newtonian"]
     assert tau0["status"] == newtonian["status"] == "finished"
@@ -130,8 +130,7 @@ def test_the_bingham_column_with_tau_b_above_rho_g_h_stands(registry, tmp_path):
     implicit, explicit = rows["mps_implicit"], rows["mps_explicit"]
     assert classify(explicit)["status"] == "refused"  # mu = 6e4 Pa s at rest: limit 4e-7 s
     assert implicit["status"] == "finished", implicit["diagnosis"]
-    front = implicit["front_final"]
-    assert abs(front - (0.05 - 0.0025)) < 0.005  # within one spacing of the initial front (the last column's centre)
+    assert abs(implicit["front_final"] - 0.05) < 0.005  # within one spacing of the initial front, x = 0.05 m
 
 
 def test_dt_above_the_cfl_limit_stops_fixed_and_adaptive_follows(registry, tmp_path):
