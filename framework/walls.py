@@ -52,30 +52,35 @@ def viscous_kinds(kind: np.ndarray, treatment: str) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _shepard_sum(indptr, indices, dist, uf, support):
-    """sum_j w_j u_j / sum_j w_j per point, w the cubic-spline shape of support radius ``support``."""
-    m, d = indptr.shape[0] - 1, uf.shape[1]
-    values = np.zeros((m, d))
+def _shepard_sum(indptr, indices, dist, values, support):
+    """sum_j w_j v_j / sum_j w_j per point, w the cubic-spline shape of support radius ``support``."""
+    m, k = indptr.shape[0] - 1, values.shape[1]
+    out = np.zeros((m, k))
     total = np.zeros(m)
     for i in range(m):
-        for k in range(indptr[i], indptr[i + 1]):
-            q = dist[k] / (0.5 * support)
+        for p in range(indptr[i], indptr[i + 1]):
+            q = dist[p] / (0.5 * support)
             w = 1.0 - 1.5 * q * q + 0.75 * q * q * q if q < 1.0 else 0.25 * (2.0 - q) ** 3
             total[i] += w
-            for a in range(d):
-                values[i, a] += w * uf[indices[k], a]
+            for a in range(k):
+                out[i, a] += w * values[indices[p], a]
         if total[i] > 0.0:
-            for a in range(d):
-                values[i, a] /= total[i]
-    return values, total > 0.0
+            for a in range(k):
+                out[i, a] /= total[i]
+    return out, total > 0.0
 
 
-def _shepard(points: np.ndarray, xf: np.ndarray, uf: np.ndarray, support: float,
-             period: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Shepard average of uf at points with the 2D/3D cubic-spline shape (support radius ``support``):
-    (values, has_fluid)."""
-    indptr, indices, dist = points_within(points, xf, support, period, origin)
-    return _shepard_sum(indptr, indices, dist, np.ascontiguousarray(uf, dtype=np.float64), float(support))
+def shepard_average(points: np.ndarray, x: np.ndarray, values: np.ndarray, support: float,
+                    period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
+    """Shepard average sum_j w_j v_j / sum_j w_j of per-particle ``values`` (n,) or (n, k) at
+    ``points`` (m, d), over the particles x (n, d) closer than ``support`` (m), w the 2D/3D
+    cubic-spline shape of that support; periodic axes as in :mod:`mpsph.neighbours`. Returns the
+    averages ((m,) or (m, k); 0 where no particle is near) and a flag per point: some particle near."""
+    v = np.asarray(values, dtype=np.float64)
+    flat = v.ndim == 1
+    indptr, indices, dist = points_within(points, x, support, period, origin)
+    out, near = _shepard_sum(indptr, indices, dist, np.ascontiguousarray(v.reshape(len(v), -1)), float(support))
+    return (out[:, 0] if flat else out), near
 
 
 def ghost_velocities(x: np.ndarray, u: np.ndarray, kind: np.ndarray, surface: np.ndarray, l0: float,
@@ -94,7 +99,7 @@ def ghost_velocities(x: np.ndarray, u: np.ndarray, kind: np.ndarray, surface: np
     n = np.zeros_like(gap)
     n[behind] = gap[behind] / d[behind, None]
     delta = np.maximum(d, 0.5 * l0)
-    ut, near = _shepard(s + delta[:, None] * n, x[fluid], u[fluid], reach * l0, period, origin)
+    ut, near = shepard_average(s + delta[:, None] * n, x[fluid], u[fluid], reach * l0, period, origin)
     ratio = np.where(behind & near, d / delta, 0.0)
     out[solid] = uw - ratio[:, None] * (ut - uw)
     return out

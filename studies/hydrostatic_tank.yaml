@@ -41,3 +41,6 @@ time:
   snapshots: [0.0, 0.5, 1.0]
 metrics:
   - {name: floor_pressure, window: 0.2}
+  # a probe at 0.08 m depth: p = rho g (H - y) = 784.8 Pa, compared over the last 0.2 s
+  - {name: pressure_probe, position: [0.05, 0.02], hydrostatic: height, from_time: 0.8}   # m, m, s
+  - {name: conservation}       # fluid volume (alpha shape) against its initial value

@@ -27,6 +27,20 @@ def test_floor_pressure_is_rho_g_h(registry, tmp_path, dt):
               f"{row['floor_pressure_noise']:.4f}, largest spurious speed {row['floor_speed_max']:.4f} m/s")
         assert abs(row["floor_pressure_ratio"] - 1.0) < 0.05, row["method"]  # the bound of issues 2 and 4
         assert row["floor_pressure_expected"] == pytest.approx(1000 * 9.81 * 0.1)
+        print(f"{row['method']}: probe at 0.08 m depth {row['probe_pressure_mean']:.1f} Pa "
+              f"(rho g d = {row['probe_pressure_expected_mean']:.1f}), L2 {row['probe_error_l2']:.4f}, "
+              f"max {row['probe_error_max']:.4f}; volume change {row['volume_change_final']:+.4f}, "
+              f"max {row['volume_change_max']:.4f}")
+        # the probe at 0.08 m depth holds p = rho g d in the mean over the last 0.2 s, within the
+        # 5% of the floor-pressure bound (its L2 error is the noise, printed above)
+        assert row["probe_pressure_mean"] == pytest.approx(row["probe_pressure_expected_mean"], rel=0.05), row["method"]
+        # volume (alpha shape): resolved to about half a spacing of the free surface over the depth,
+        # 0.5 l0 / H = 2.5%. Classic MPS (number-density source) keeps within it (measured +1.6%,
+        # max 2.1% at dt = 5e-4 s); ISPH's divergence-free source does not restore the density and
+        # loses 4.5% in 1 s (measured), printed, not bounded: the mixed source is the cure. The
+        # bound is asserted where it was measured (dt = 5e-4 s); at 1e-4 s it is printed
+        if row["method"] == "classic_mps" and dt == 5e-4:
+            assert row["volume_change_max"] < 0.025
     (tmp_path / "hydrostatic.json").write_text(json.dumps(result.rows, default=str))
 
 

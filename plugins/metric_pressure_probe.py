@@ -1,0 +1,112 @@
+"""Pressure at a probe point, against the hydrostatic solution, tabulated data or a reference run.
+
+The probe reads p(x_p) = sum_j w_j p_j / sum_j w_j over the FLUID and WALL particles closer than
+``radius`` l0 to the probe point ``position`` (m), w the cubic-spline shape of that support (a
+Shepard average, :func:`mpsph.walls.shepard_average`; dummies carry no solved pressure and are left
+out). Where no particle is near, the sample is NaN (the probe is dry).
+
+References, one of:
+
+- ``hydrostatic: <scene length>``: p = rho |g| (H - y_p), H the scene length named (the fluid depth
+  of a tank; ../shared/REFERENCE.md section 6), y_p the probe's height;
+- ``reference: <csv>``: columns ``t [s]`` and ``p [Pa]`` (units converted on load), interpolated
+  at the sample times inside the data's range;
+- neither: the study's reference run, if it has one (its probe series interpolated at this case's
+  sample times).
+
+Over the samples with t >= ``from_time`` (and a wet probe) the errors are relative to the
+reference's scale max|p_ref|: ``probe_error_l2`` = sqrt(mean (p - p_ref)^2) / max|p_ref| and
+``probe_error_max`` = max|p - p_ref| / max|p_ref|; ``probe_pressure_mean`` is the mean of p (Pa).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import mpsph
+from mpsph.data import read_table
+from mpsph.errors import MpsphError, nearest
+from mpsph.walls import shepard_average
+
+
+class PressureProbe(mpsph.Metric):
+    """Pressure (Pa) at a point: a Shepard average of the particle pressures around it."""
+
+    name = "pressure_probe"
+    errors = ("probe_error_l2", "probe_error_max")
+
+    class Params(mpsph.Params):
+        position: tuple[float, ...] = mpsph.param((), unit="m", description="the probe point (x, y) or (x, y, z)")
+        radius: float = mpsph.param(2.0, unit="l0", gt=0, description="support radius of the Shepard average")
+        hydrostatic: str | None = mpsph.param(None, unit="1", description="scene length H of the hydrostatic "
+                                              "reference rho |g| (H - y); None: data or the reference run")
+        reference: str | None = mpsph.param(None, unit="1", description="CSV of measured pressure, relative to the "
+                                            "study file: columns 't [s]', 'p [Pa]'")
+        from_time: float = mpsph.param(0.0, unit="s", ge=0, description="errors over the samples from this time on")
+
+    def _point(self, scene) -> np.ndarray:
+        point = np.asarray(self.params.position, dtype=float)
+        if point.shape != (scene.dim,):
+            raise ValueError(f"metric pressure_probe: position must have {scene.dim} coordinates (m) for this "
+                             f"{scene.dim}D scene, got {list(self.params.position)}")
+        return point
+
+    def sample(self, state, scene):
+        point = self._point(scene)[None, :]
+        use = state.kind != mpsph.DUMMY
+        p, near = shepard_average(point, state.x[use], state.p[use], self.params.radius * scene.l0,
+                                  scene.period, scene.domain[0])
+        return {"probe_pressure": float(p[0]) if near[0] else float("nan")}
+
+    def _expected(self, t: np.ndarray, case) -> np.ndarray | None:
+        prm, scene = self.params, case.scene
+        if prm.hydrostatic is not None:
+            if prm.hydrostatic not in scene.lengths:
+                raise MpsphError(f"metric pressure_probe: hydrostatic: the scene has no length {prm.hydrostatic!r}; "
+                                 f"{nearest(prm.hydrostatic, scene.lengths)}")
+            depth = scene.lengths[prm.hydrostatic] - self._point(scene)[-1]
+            return np.full(t.shape, case.density * float(np.linalg.norm(scene.gravity)) * depth)
+        if prm.reference is not None:
+            table = read_table(Path(case.base_dir) / prm.reference)
+            td, pd = table["t"], table["p"]
+            return np.where((t >= td.min()) & (t <= td.max()), np.interp(t, td, pd), np.nan)
+        return None
+
+    def _errors(self, t, p, expected) -> dict[str, Any]:
+        use = (t >= self.params.from_time - 1e-12) & np.isfinite(p) & np.isfinite(expected)
+        if not use.any():
+            return {"probe_error_l2": None, "probe_error_max": None}
+        scale = float(np.max(np.abs(expected[use])))
+        if scale == 0.0:
+            return {"probe_error_l2": None, "probe_error_max": None}
+        diff = p[use] - expected[use]
+        return {"probe_error_l2": float(np.sqrt(np.mean(diff**2)) / scale),
+                "probe_error_max": float(np.max(np.abs(diff)) / scale)}
+
+    def evaluate(self, series, case):
+        t, p = np.asarray(series["t"]), np.asarray(series["probe_pressure"])
+        late = (t >= self.params.from_time - 1e-12) & np.isfinite(p)
+        out: dict[str, Any] = {"probe_pressure_mean": float(np.mean(p[late])) if late.any() else None}
+        expected = self._expected(t, case)
+        if expected is not None:
+            out["probe_pressure_expected_mean"] = float(np.nanmean(expected[late])) if late.any() else None
+            out.update(self._errors(t, p, expected))
+        return out
+
+    def against_run(self, series, case, reference, reference_case):
+        if self.params.hydrostatic is not None or self.params.reference is not None:
+            return {}
+        t, p = np.asarray(series["t"]), np.asarray(series["probe_pressure"])
+        tr, pr = np.asarray(reference["t"]), np.asarray(reference["probe_pressure"])
+        ok = np.isfinite(pr)
+        if ok.sum() < 2:
+            return {}
+        expected = np.where((t >= tr[ok].min()) & (t <= tr[ok].max()), np.interp(t, tr[ok], pr[ok]), np.nan)
+        return self._errors(t, p, expected)
+
+
+@mpsph.hookimpl
+def mpsph_metrics():
+    return [PressureProbe]
