@@ -32,7 +32,8 @@
 #     steady profile differs from the ideal Bingham one by 1.6e-4 U RMS: an error floor.
 #   - Couette: dt U/H = 0.382 at every resolution (rows slide 0.382 l0 past each other a step, which
 #     samples their relative positions evenly) for 160 steps, averaged over the last 0.3 s (78 steps).
-# Run: mpsph run studies/convergence.yaml   (55 cases; about 10 minutes on two busy cores)
+# Run: mpsph run studies/convergence.yaml   (55 cases, one at a time: 10 to 13 min wall, 3.6 min of CPU, on two
+# cores shared with other work at a load of 8; the explicit paper forms at 40 across are the longest cases)
 name: convergence
 description: Observed order of accuracy of classic MPS, the SPH-kernel MPS (paper and split forms) and ISPH (split and stress forms) on Newtonian and Bingham plane Poiseuille flow and Bingham Couette flow, 10 to 40 particles across.
 scenes:

@@ -52,3 +52,31 @@ def test_too_few_points():
     assert observed_order([0.001], [0.1]) is None
     assert observed_order([0.001, 0.001], [0.1, 0.2]) is None
     assert observed_order([0.002, 0.001], [0.0, math.nan]) is None
+
+
+@pytest.mark.slow
+def test_classic_mps_converges_at_second_order_on_bingham_poiseuille(registry, tmp_path):
+    """studies/convergence.yaml's Bingham Poiseuille run, classic MPS at 10, 20 and 40 across (about 15 s).
+
+    Measured over the study's five resolutions: order 2.00 (pairwise 3.07, 2.48, 1.20, 1.41) and
+    0.256% RMS at 40 across. The bound asks for clearly better than first order (1.5) and 0.4% at 40
+    across (the regularised law's own profile is 0.016% from the ideal Bingham one, REFERENCE.md
+    section 6, so the bound is the discretisation's)."""
+    import copy
+
+    import yaml
+
+    from conftest import STUDIES
+    from mpsph.runner import run_study
+    from mpsph.study import parse_study
+
+    data = yaml.safe_load((STUDIES / "convergence.yaml").read_text())
+    bingham = copy.deepcopy(data["runs"][1])
+    data["runs"] = [dict(bingham, methods=["mps"], resolutions=[0.002, 0.001, 0.0005])]
+    study = parse_study(data, file="convergence.yaml", base_dir=STUDIES, registry=registry)
+    result = run_study(study, tmp_path, quiet=True)
+    assert all(r["status"] == "finished" for r in result.rows)
+    found = result.comparison["bingham_poiseuille/bingham/mps"]["observed_order"]["profile_error_rms"]
+    assert found["spacings"] == [0.002, 0.001, 0.0005]
+    assert found["order"] > 1.5, found
+    assert found["errors"][-1] < 0.004, found
