@@ -8,6 +8,13 @@ the nearest valid name for any misspelt key or component name.
 
 A component spec is either a bare name (``kernel: mps``) or a mapping with ``name`` and the
 component's parameters inline (``pressure: {name: mps_ppe, relaxation: 0.2}``).
+
+The second version of the schema adds ``scenes`` and ``fluids`` (several, by name), ``runs`` (which
+methods run on which scenes and fluids, with their own time keys, metrics, resolutions and reference
+run) and ``sweep`` (parameters by dotted path, as a ``product`` or a ``zip`` of value lists). Such a
+study is expanded into :class:`Variant` s, each a single-scene study validated by the same model
+(``Study.variants``); the top-level ``Study`` keeps the first variant's scene, fluid and time and
+all the methods. A study without these sections is its own only variant and means what it meant.
 """
 import copy
 import dataclasses
