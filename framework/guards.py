@@ -11,9 +11,10 @@ The guards, in the order they are checked (thresholds in :class:`GuardSettings`,
 - **non-finite values**: a position, velocity or pressure is NaN or infinite.
 - **particles left the domain**: a fluid particle outside the scene's domain (open axes).
 - **particle through a wall**: a fluid particle more than ``wall_penetration`` l0 beyond the wall
-  surface. The test: for the nearest solid particle j (wall or dummy, within ``0.75 l0``, the
-  half-diagonal of a lattice cell plus a margin, so that a particle *beside* a wall's end, e.g.
-  under a lifted gate, does not count) with surface point s_j (``SceneData.surface``, moved with the
+  surface. The test: for the nearest solid particle j (wall or dummy) whose lattice cell holds the
+  fluid particle (Chebyshev distance <= l0/2) and which has solid neighbours one spacing away on both
+  sides along the surface (so that a particle *beside* a wall's end, past the end of an open floor or
+  under a lifted gate, does not count; walls are axis-aligned lattices here), with surface point s_j (``SceneData.surface``, moved with the
   walls) and inward normal n_j = (s_j - x_j)/|s_j - x_j|, the depth (s_j - x_i) . n_j. A fluid
   particle in contact sits about l0/2 *in front of* the surface (depth -l0/2); a depth of +l0/2 puts
   it on the first layer of wall particles. Needs the scene's surface points; skipped without them.
@@ -31,13 +32,14 @@ The guards, in the order they are checked (thresholds in :class:`GuardSettings`,
   gravity accumulated step by step (periodic wraps removed; its largest value so far, since a
   projection method stores a little energy in compression and gives it back), E_w = 0.5 M U_w^2 bounds what moving
   walls of the largest speed U_w can give a viscous fluid (no fluid particle of a wall-driven
-  viscous flow outruns the fastest wall), and E_floor = 0.5 M (``noise_floor`` sqrt(g l0))^2 keeps
-  round-off of a fluid at rest from counting.
+  viscous flow outruns the fastest wall), and E_floor = 0.5 M (``energy_floor`` sqrt(g l0))^2 keeps
+  the pressure noise of a fluid at rest from counting.
 - **velocity noise**: in a flow that should be smooth, the r.m.s. over interior fluid particles
   (not on the free surface, n/n0 >= 0.9) of u_i - <u>_i, <u>_i the kernel-weighted mean of the
   neighbours' velocities (walls at their velocity), above ``noise_ratio`` times the r.m.s. of <u>_i
   plus ``noise_floor`` sqrt(g l0) (the still MPS hydrostatic tank at l0 = 5 mm has an r.m.s. noise
-  of 0.016 m/s = 0.07 sqrt(g l0) from its pressure noise, the floor is 0.2). A smooth field differs from its local mean by O(re^2 lap u),
+  of 0.07 sqrt(g l0) at dt = 5e-4 s and passes 0.2 sqrt(g l0) by 0.55 s at dt = 1e-4 s, from its
+  pressure noise; the floor is 0.5). A smooth field differs from its local mean by O(re^2 lap u),
   a few percent of u at re/L = 0.2; the checkerboard mode that a too-large explicit viscous step
   excites differs by its own amplitude. The noise a shear-thinning fluid turns into past the
   explicit viscous limit (REFERENCE.md section 7: 2.5e-3 to 0.06 m/s against 6e-5 m/s when stable)
@@ -84,9 +86,13 @@ class GuardSettings(Params):
         1.0, unit="1", gt=0.0, description="r.m.s. velocity noise (u_i minus its neighbours' mean) allowed, as a "
         "fraction of the r.m.s. mean velocity")
     noise_floor: float = param(
-        0.2, unit="1", ge=0.0, description="velocity (as a multiple of sqrt(g l0), or of the fastest wall's speed "
-        "if larger) below which noise and kinetic energy do not count: the r.m.s. velocity of the MPS hydrostatic "
-        "tank, a fluid that should be at rest, is 0.07 sqrt(g l0) from its pressure noise")
+        0.5, unit="1", ge=0.0, description="velocity (as a multiple of sqrt(g l0), or of the fastest wall's speed "
+        "if larger) below which velocity noise does not count: the r.m.s. noise of the MPS hydrostatic tank at rest "
+        "(l0 = 5 mm) is 0.07 sqrt(g l0) at dt = 5e-4 s and passes 0.2 sqrt(g l0) by 0.55 s at dt = 1e-4 s")
+    energy_floor: float = param(
+        0.5, unit="1", ge=0.0, description="r.m.s. velocity (as a multiple of sqrt(g l0), or of the fastest wall's "
+        "speed if larger) below which kinetic energy does not count: the MPS hydrostatic tank at l0 = 5 mm, dt = 1e-4 s, "
+        "a fluid that should be at rest, passes 0.2 sqrt(g l0) from its pressure noise by 0.47 s")
     noise_start: int = param(
         0, unit="1", ge=0, description="steps before the noise guard starts (the floor already covers the start-up "
         "of a fluid released at rest)")
@@ -103,7 +109,9 @@ class Guards:
         self.n_fluid = int(self.fluid.sum())
         g = float(np.linalg.norm(scene.gravity))
         wall_speed = float(np.max(np.linalg.norm(st.u[~self.fluid], axis=1), initial=0.0))
-        self.u_floor = self.settings.noise_floor * max(np.sqrt(g * scene.l0), wall_speed)
+        scale = max(np.sqrt(g * scene.l0), wall_speed)  # m/s
+        self.u_floor = self.settings.noise_floor * scale
+        self.u_energy = self.settings.energy_floor * scale
         self.e0 = self._kinetic()
         self.e_walls = 0.5 * self.mass * self.n_fluid * wall_speed ** 2
         self.work = 0.0  # J (per m in 2D): work of gravity on the fluid so far
@@ -195,12 +203,34 @@ class Guards:
         j = nearest[near]
         depth = np.einsum("na,na->n", sim.surface[index[j]] - st.x[fluid[near]], normal[j]) / l0
         self._note("wall_penetration", float(depth.max()))  # about -0.5 for a particle in contact
-        through = (depth > self.settings.wall_penetration) & (dist[near] <= 0.75 * l0)
+        # inside the lattice cell of that solid particle (Chebyshev distance <= l0/2): a particle beside the end of
+        # a wall (past the end of an open floor, under a lifted gate) is not in the solid, however deep it is
+        inside = np.max(np.abs(st.x[fluid[near]] - st.x[index[j]]), axis=1) <= 0.5 * l0 * (1 + 1e-9)
+        through = (depth > self.settings.wall_penetration) & inside
+        if np.any(through):  # and the solid goes on beside it: not past the open end of a floor or a wall's edge
+            cand = np.flatnonzero(through)
+            through[cand] = [self._flanked(tree, st.x[index[j[k]]], normal[j[k]], l0) for k in cand]
         if np.any(through):
             order = np.argsort(-depth[through])
             self._stop("particle through a wall", fluid[near][through][order],
                        f"depth beyond the wall surface {depth[through].max():.3g} l0 > "
                        f"{self.settings.wall_penetration:g} l0", depth=depth[through].max())
+
+    @staticmethod
+    def _flanked(tree: cKDTree, xj: np.ndarray, n: np.ndarray, l0: float) -> bool:
+        """Whether solid particles sit one spacing on both sides of xj along every direction of its surface
+        (tangents to the normal n): the solid continues beside xj (a corner particle, whose tangents leave the
+        lattice, never is: a particle through a corner is caught once it is deeper)."""
+        if n.size == 2:
+            tangents = [np.array([-n[1], n[0]])]
+        else:
+            axis = np.eye(3)[np.argmin(np.abs(n))]
+            t1 = np.cross(n, axis)
+            t1 /= np.linalg.norm(t1)
+            tangents = [t1, np.cross(n, t1)]
+        probes = np.array([xj + s * l0 * t for t in tangents for s in (-1.0, 1.0)])
+        dist, _ = tree.query(probes, distance_upper_bound=0.25 * l0)
+        return bool(np.all(np.isfinite(dist)))
 
     def _number_density(self) -> tuple[Any, np.ndarray]:
         sim = self.sim
@@ -230,7 +260,7 @@ class Guards:
     def _energy_check(self) -> None:
         ke = self._kinetic()
         budget = self.e0 + self.work_max + self.e_walls
-        floor = 0.5 * self.mass * self.n_fluid * self.u_floor ** 2
+        floor = 0.5 * self.mass * self.n_fluid * self.u_energy ** 2
         allowed = self.settings.energy_factor * budget + floor
         self._note("energy_ratio", ke / max(budget + floor, 1e-300))
         if ke > allowed:
