@@ -128,11 +128,11 @@ def measure(study, registry, method: str, spacing: float, warmup: int, steps: in
             "neighbours_per_particle": neighbours, "status": "ok"}
 
 
-def startup(method: str, runs: int = 3) -> dict:
+def startup(study: Path, method: str, runs: int = 3) -> dict:
     """Fresh processes (numba cache warm after the first): import time, time to the end of step 1."""
     out = []
     for _ in range(runs + 1):
-        proc = subprocess.run([sys.executable, "-c", STARTUP, str(STUDY), method], capture_output=True, text=True,
+        proc = subprocess.run([sys.executable, "-c", STARTUP, str(study), method], capture_output=True, text=True,
                               check=True)
         t_import, t_first, heavy = proc.stdout.split() + [""] * (3 - len(proc.stdout.split()))
         out.append((float(t_import), float(t_first), heavy))
@@ -199,13 +199,14 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None,
                     help="numba threads (default: what a run of each size uses, mpsph.simulation.threads_for)")
     ap.add_argument("--no-startup", action="store_true", help="skip the start-up measurement")
+    ap.add_argument("--study", type=Path, default=STUDY, help="the study file (default: the flagship)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args()
     from mpsph.registry import default_registry
     from mpsph.study import load_study
 
     registry = default_registry()
-    study = load_study(STUDY, registry)
+    study = load_study(args.study, registry)
     methods = args.methods or list(study.methods)
     machine = {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(), "threading_layer": None,
                "python": platform.python_version(), "numba": numba.__version__, "platform": platform.platform()}
@@ -228,7 +229,7 @@ def main() -> None:
     result = {"machine": machine, "cases": rows}
     text = _table(rows, machine, args)
     if not args.no_startup:
-        result["startup"] = startup(methods[0])
+        result["startup"] = startup(args.study, methods[0])
         s = result["startup"]
         text += (f"\nStart-up ({s['method']}, l0 = 0.01 m): `import mpsph` {s['import_s']:.2f} s; a fresh process "
                  f"finishes its first step {s['first_step_s']:.2f} s after it starts with numba's cache warm "
