@@ -237,6 +237,7 @@ def _verbosity(p: argparse.ArgumentParser, top: bool) -> None:
 
 EPILOG = ("exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
           + "\n\nenvironment:\n  MPSPH_BLOCK_PLUGINS=name1,name2   do not load these plugin entry points"
+          + "\n  MPSPH_ALLOW_PLUGINS=name1,name2   load only these third-party entry points (built-ins always)"
           "\n\nmpsph COMMAND --help shows the options of one command.")
 
 

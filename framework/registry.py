@@ -3,7 +3,9 @@
 Plugins are found through the ``mpsph`` entry-point group (the built-ins are registered there like
 any third-party package). A hook implementation whose name matches no specification fails at
 start-up; a plugin can be blocked by its entry-point name, in code or through the environment
-variable ``MPSPH_BLOCK_PLUGINS`` (comma-separated).
+variable ``MPSPH_BLOCK_PLUGINS`` (comma-separated), and ``MPSPH_ALLOW_PLUGINS`` (comma-separated)
+makes the third-party entry points an allow-list: only those named load (the built-ins, installed
+by the mpsph distribution itself, always load unless blocked).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from .params import ParamInfo, describe
 
 GROUP = "mpsph"
 BLOCK_ENV = "MPSPH_BLOCK_PLUGINS"
+ALLOW_ENV = "MPSPH_ALLOW_PLUGINS"
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,12 @@ class PluginInfo:
     distribution: str | None
     builtin: bool
     components: tuple[tuple[str, str], ...] = field(default=())
+
+
+def _builtin_dist(ep: metadata.EntryPoint) -> bool:
+    """The entry point was installed by the mpsph distribution itself (a built-in plugin)."""
+    dist = getattr(ep, "dist", None)
+    return dist is not None and dist.name == "mpsph"
 
 
 class Registry:
@@ -47,7 +56,12 @@ class Registry:
         pm = pluggy.PluginManager(GROUP)
         pm.add_hookspecs(hookspecs)
         env = [b.strip() for b in os.environ.get(BLOCK_ENV, "").split(",") if b.strip()]
-        self.blocked = tuple(sorted(set(blocked) | set(env)))
+        blocked = set(blocked) | set(env)
+        if entry_points and os.environ.get(ALLOW_ENV) is not None:
+            allowed = {a.strip() for a in os.environ[ALLOW_ENV].split(",") if a.strip()}
+            blocked |= {ep.name for ep in metadata.entry_points(group=GROUP)
+                        if not _builtin_dist(ep) and ep.name not in allowed}
+        self.blocked = tuple(sorted(blocked))
         for name in self.blocked:
             pm.set_blocked(name)
         try:

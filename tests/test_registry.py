@@ -16,7 +16,7 @@ from mpsph import registry as registry_module
 from mpsph.components import KINDS
 from mpsph.errors import PluginError
 from mpsph.params import Params, param
-from mpsph.registry import BLOCK_ENV, Registry
+from mpsph.registry import ALLOW_ENV, BLOCK_ENV, Registry
 
 MPS_PLUGIN = "mps_koshizuka_oka_1996"
 BUILTIN_COMPONENTS = {
@@ -36,6 +36,7 @@ BUILTIN_PLUGINS = {MPS_PLUGIN, "number_density_surface", "rheology_newtonian", "
 def clean_environment(monkeypatch):
     """No block list leaks in from the caller's shell, and the CLI's cached registry is rebuilt per test."""
     monkeypatch.delenv(BLOCK_ENV, raising=False)
+    monkeypatch.delenv(ALLOW_ENV, raising=False)
     monkeypatch.setattr(registry_module, "_default", None)
 
 
@@ -116,8 +117,20 @@ def test_a_plugin_is_blocked_through_the_environment(monkeypatch):
         reg.get("operators", "mps")
 
 
+def test_an_allow_list_loads_only_the_third_party_plugins_it_names(monkeypatch):
+    """MPSPH_ALLOW_PLUGINS: the built-ins always load; a third-party entry point only if named (the
+    example package installs wendland_c2 and herschel_bulkley)."""
+    monkeypatch.setenv(ALLOW_ENV, "wendland_c2")
+    reg = Registry()
+    assert "herschel_bulkley" in reg.blocked and "wendland_c2" not in reg.blocked
+    assert "wendland_c2" in reg.names("kernel") and "herschel_bulkley" not in reg.names("rheology")
+    assert {"mps", "cubic_spline"} <= set(reg.names("kernel"))  # built-ins are not subject to the list
+    monkeypatch.setenv(ALLOW_ENV, "")
+    assert "wendland_c2" not in Registry().names("kernel")
+
+
 def _cli_plugins(extra_env: dict[str, str]) -> str:
-    env = {k: v for k, v in os.environ.items() if k != BLOCK_ENV}
+    env = {k: v for k, v in os.environ.items() if k not in (BLOCK_ENV, ALLOW_ENV)}
     env.update(extra_env)
     done = subprocess.run([sys.executable, "-m", "mpsph.cli", "plugins"], env=env, capture_output=True,
                           text=True, timeout=120)
