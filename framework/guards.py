@@ -16,8 +16,8 @@ The guards, in the order they are checked (thresholds in :class:`GuardSettings`,
   sides along the surface (so that a particle *beside* a wall's end, past the end of an open floor or
   under a lifted gate, does not count; walls are axis-aligned lattices here), with surface point s_j (``SceneData.surface``, moved with the
   walls) and inward normal n_j = (s_j - x_j)/|s_j - x_j|, the depth (s_j - x_i) . n_j. A fluid
-  particle in contact sits about l0/2 *in front of* the surface (depth -l0/2); a depth of +l0/2 puts
-  it on the first layer of wall particles. Needs the scene's surface points; skipped without them.
+  particle in contact sits about l0/2 *in front of* the surface (depth -l0/2); +l0/2 puts it on the
+  first layer of wall particles (ISPH lets particles sink there between wall particles), +l0 past it. Needs the scene's surface points; skipped without them.
 - **number density blow-up / collapse**: n_i/n0 with the method's own number density at the
   operator radius (:meth:`OperatorSet.number_density`, n0 its lattice value). Blow-up: a fluid
   particle above ``density_high`` (an incompressible projection keeps n near n0 to a few percent; a
@@ -69,8 +69,9 @@ class GuardSettings(Params):
     enabled: bool = param(True, unit="1", description="run the guards after every step (false: only the "
                           "non-finite and domain checks)")
     wall_penetration: float = param(
-        0.5, unit="l0", gt=0.0, description="depth beyond the wall surface at which a fluid particle has passed "
-        "through the wall (0.5: on the first layer of wall particles; a particle in contact sits 0.5 in front)")
+        1.0, unit="l0", gt=0.0, description="depth beyond the wall surface at which a fluid particle has passed "
+        "through the wall (1: past the first layer of wall particles; a particle in contact sits 0.5 in front, and "
+        "ISPH lets one sink to the first layer's centre line, 0.503 in Martin & Moyce at a/l0 = 20)")
     density_high: float = param(
         1.5, unit="1", gt=1.0, description="n/n0 of a fluid particle above which the number density has blown up "
         "(neighbours at about 0.8 l0 all round)")

@@ -62,11 +62,11 @@ def test_non_finite_values_stop_the_case_naming_the_particle(registry):
 def test_a_particle_inside_the_floor_is_through_a_wall(registry):
     _, scene, _ = tank(registry)
     i = int(np.flatnonzero(scene.kind == FLUID)[4])
-    scene.x[i] = [0.05, -1.0 * L0]  # one spacing under the floor surface y = 0, between wall layers
+    scene.x[i] = [0.052, -1.3 * L0]  # 1.3 spacings under the floor surface y = 0, inside the second layer
     _, result = simulate(registry, scene, dt=1e-4, end=1e-3)
     d = result.diagnosis
     assert result.status == "failed" and d["guard"] == "particle through a wall", d
-    assert d["particles"][0] == i and d["depth"] > 0.5 and d["step"] == 1
+    assert d["particles"][0] == i and d["depth"] > 1.0 and d["step"] == 1
 
 
 def test_a_cluster_is_a_number_density_blow_up(registry):
