@@ -140,8 +140,9 @@ def test_dt_above_the_cfl_limit_stops_fixed_and_adaptive_follows(registry, tmp_p
     fixed = next(r for c, r in rows.items() if "policy=fixed" in c)
     adaptive = next(r for c, r in rows.items() if "policy=adaptive" in c)
     assert fixed["status"] == "failed" and fixed["steps"] >= 1  # started, then stopped with a diagnosis
-    assert fixed["diagnosis"]["guard"] in ("time step above the advection limit", "kinetic energy without a source",
-                                           "velocity noise", "particle through a wall")
+    # the advection limit, or a guard first (classic MPS: a number-density blow-up at 0.06 s, n/n0 = 1.74)
+    assert fixed["diagnosis"]["guard"] in ("time step above the advection limit", "number density blow-up",
+                                           "kinetic energy without a source", "velocity noise", "particle through a wall")
     assert adaptive["status"] == "finished" and adaptive["steps"] > 0.2 / 0.01
 
 
