@@ -2,12 +2,12 @@
 
 Run from the project folder:
 
-    python studies/benchmarks/bench_flagship.py [--spacings 0.01 0.005 0.0025 0.0017] [--methods ...]
+    python studies/benchmarks/bench_flagship.py [--spacings 0.01 0.0044 0.0021 0.00145] [--methods ...]
         [--steps 60] [--warmup 40] [--repeats 3] [--threads 2] [--out studies/benchmarks/results]
 
 The case is the Cross-fluid dam break of Xiang & Chen 2012 (``studies/xiang_chen_2012.yaml``; about
-3,256 particles, fluid + wall + dummy, at the paper's l0 = 0.01 m; 13,000, 52,000 and 110,000 at
-l0 = 5, 2.5 and 1.7 mm) at the study's dt = 1e-4 s. For each method and spacing the case is advanced
+3,256 particles, fluid + wall + dummy, at the paper's l0 = 0.01 m; about 13,000, 51,000 and 104,000
+at l0 = 4.4, 2.1 and 1.45 mm) at the study's dt = 1e-4 s. For each method and spacing the case is advanced
 ``--warmup`` steps (numba compilation, the start of the collapse), then ``--steps`` steps are timed
 ``--repeats`` times from that same state. Written to ``<out>/flagship.{md,json}`` and
 ``<out>/flagship.png``: wall-clock microseconds per particle-step per stage and in total (medians
@@ -191,7 +191,7 @@ def _plot(rows: list[dict], path: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spacings", type=float, nargs="+", default=[0.01, 0.005, 0.0025, 0.0017], help="l0 in m")
+    ap.add_argument("--spacings", type=float, nargs="+", default=[0.01, 0.0044, 0.0021, 0.00145], help="l0 in m")
     ap.add_argument("--methods", nargs="+", default=None, help="methods of the flagship study (default: all)")
     ap.add_argument("--steps", type=int, default=60, help="steps timed per repeat")
     ap.add_argument("--warmup", type=int, default=40, help="steps before timing")
