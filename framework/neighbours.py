@@ -51,52 +51,6 @@ def _image(dx, period):
 
 
 @nb.njit(cache=True, parallel=True)
-def _build(x, cutoff, lo, size, dims, period, order, sorted_keys, cell_start, dense):
-    """Candidate CSR (indptr, indices) of all pairs closer than cutoff, j != i (minimum image)."""
-    n, d = x.shape
-    ncell_off = 3**d
-    counts = np.zeros(n + 1, dtype=np.int64)
-    c2 = cutoff * cutoff
-    indptr = counts
-    indices = np.empty(0, dtype=np.int64)
-    for fill in range(2):
-        if fill == 1:
-            indptr = np.cumsum(counts)
-            indices = np.empty(indptr[n], dtype=np.int64)
-        for i in nb.prange(n):
-            pos = indptr[i] if fill == 1 else 0
-            cnt = 0
-            for off in range(ncell_off):
-                key, ok, rem = 0, True, off
-                for a in range(d):
-                    c = _cell_of(x[i, a], lo[a], size[a], dims[a], period[a] > 0.0) + (rem % 3) - 1
-                    rem //= 3
-                    if period[a] > 0.0:
-                        c = c % dims[a]
-                    elif c < 0 or c >= dims[a]:
-                        ok = False
-                    key = key * dims[a] + c
-                if not ok:
-                    continue
-                start, stop = _cell_range(key, sorted_keys, cell_start, dense)
-                for s in range(start, stop):
-                    j = order[s]
-                    if j == i:
-                        continue
-                    r2 = 0.0
-                    for a in range(d):
-                        dx = _image(x[j, a] - x[i, a], period[a])
-                        r2 += dx * dx
-                    if r2 < c2:
-                        if fill == 1:
-                            indices[pos + cnt] = j
-                        cnt += 1
-            if fill == 0:
-                counts[i + 1] = cnt
-    return indptr, indices
-
-
-@nb.njit(cache=True, parallel=True)
 def _sort_rows(indptr, indices):
     """Sort each CSR row's column indices in place (so every pair list, and every matrix assembled
     from one, has its columns in ascending order)."""
@@ -190,41 +144,10 @@ def _periods(period, origin, d):
     return period, origin
 
 
-def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR
-    with each row's columns in ascending order."""
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    if not np.all(np.isfinite(x)):
-        raise ValueError("neighbour search got non-finite positions")
-    n, d = x.shape
-    period, origin = _periods(period, origin, d)
-    if n == 0:
-        return np.zeros(1, np.int64), np.zeros(0, np.int64)
-    periodic = period > 0
-    if np.any(periodic & (period < 3 * cutoff)):
-        raise ValueError(f"a periodic length {period[periodic].min()} m is shorter than 3 cutoffs ({3 * cutoff} m)")
-    lo = np.where(periodic, origin, x.min(axis=0) - 1e-9 * cutoff)
-    dims = np.where(periodic, np.floor(period / cutoff), np.floor((x.max(axis=0) - lo) / cutoff) + 1).astype(np.int64)
-    size = np.where(periodic, period / np.maximum(dims, 1), cutoff)
-    if np.prod(dims.astype(float)) > 2.0**62:
-        raise ValueError("particles spread over too many cells: the domain has blown up")
-    keys = _cell_keys(x, lo, size, dims, period)
-    order = np.argsort(keys, kind="stable").astype(np.int64)
-    ncell = int(np.prod(dims.astype(float)))
-    dense = ncell <= 8 * n + 1024
-    if dense:
-        cell_start = np.zeros(ncell + 1, dtype=np.int64)
-        np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
-    else:  # a sparse cloud (a particle far away): binary search instead of a huge grid
-        cell_start = np.zeros(1, dtype=np.int64)
-    indptr, indices = _build(x, cutoff, lo, size, dims, period, order, keys[order], cell_start, dense)
-    _sort_rows(indptr, indices)
-    return indptr, indices
-
-
 @nb.njit(cache=True, parallel=True)
-def _query(points, x, cutoff, lo, size, dims, period, order, sorted_keys, cell_start, dense):
-    """CSR (indptr, indices, dist) of the x closer than cutoff to each point (minimum image)."""
+def _query(points, x, cutoff, lo, size, dims, order, sorted_keys, cell_start, dense, period, skip_self):
+    """CSR (indptr, indices, dist) of the x closer than cutoff to each point (minimum image); with
+    ``skip_self`` (points is x) a particle is not its own neighbour."""
     m, d = points.shape
     ncell_off = 3**d
     c2 = cutoff * cutoff
@@ -255,6 +178,8 @@ def _query(points, x, cutoff, lo, size, dims, period, order, sorted_keys, cell_s
                 start, stop = _cell_range(key, sorted_keys, cell_start, dense)
                 for s in range(start, stop):
                     j = order[s]
+                    if skip_self and j == i:
+                        continue
                     r2 = 0.0
                     for a in range(d):
                         dx = _image(x[j, a] - points[i, a], period[a])
@@ -269,17 +194,9 @@ def _query(points, x, cutoff, lo, size, dims, period, order, sorted_keys, cell_s
     return indptr, indices, dist
 
 
-def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None, origin=None):
-    """For each of ``points`` (m, d), the particles x (n, d) closer than cutoff (m): CSR (indptr,
-    indices, distances), by the same cell list as the pair search (periodic axes as there)."""
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    m, d = points.shape
-    if x.shape[0] == 0 or m == 0:
-        return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
-        raise ValueError("neighbour search got non-finite positions")
-    period, origin = _periods(period, origin, d)
+def _grid(x: np.ndarray, cutoff: float, period: np.ndarray, origin: np.ndarray):
+    """The cell list of particles x (n >= 1, finite) for a cutoff (m): (lo, size, dims, order,
+    sorted keys, cell starts, dense), cells at least ``cutoff`` wide, wrapped on periodic axes."""
     periodic = period > 0
     if np.any(periodic & (period < 3 * cutoff)):
         raise ValueError(f"a periodic length {period[periodic].min()} m is shorter than 3 cutoffs ({3 * cutoff} m)")
@@ -295,9 +212,38 @@ def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None,
     if dense:
         cell_start = np.zeros(ncell + 1, dtype=np.int64)
         np.cumsum(np.bincount(keys, minlength=ncell), out=cell_start[1:])
-    else:
+    else:  # a sparse cloud (a particle far away): binary search instead of a huge grid
         cell_start = np.zeros(1, dtype=np.int64)
-    return _query(points, x, float(cutoff), lo, size, dims, period, order, keys[order], cell_start, dense)
+    return lo, size, dims, order, keys[order], cell_start, dense
+
+
+def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR
+    with each row's columns in ascending order."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if not np.all(np.isfinite(x)):
+        raise ValueError("neighbour search got non-finite positions")
+    n, d = x.shape
+    period, origin = _periods(period, origin, d)
+    if n == 0:
+        return np.zeros(1, np.int64), np.zeros(0, np.int64)
+    indptr, indices, _ = _query(x, x, float(cutoff), *_grid(x, cutoff, period, origin), period, True)
+    _sort_rows(indptr, indices)
+    return indptr, indices
+
+
+def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None, origin=None):
+    """For each of ``points`` (m, d), the particles x (n, d) closer than cutoff (m): CSR (indptr,
+    indices, distances), by the same cell list as the pair search (periodic axes as there)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    m, d = points.shape
+    if x.shape[0] == 0 or m == 0:
+        return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
+        raise ValueError("neighbour search got non-finite positions")
+    period, origin = _periods(period, origin, d)
+    return _query(points, x, float(cutoff), *_grid(x, cutoff, period, origin), period, False)
 
 
 class NeighbourSearch:
