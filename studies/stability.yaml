@@ -23,9 +23,11 @@
 # moves 0.06 m, so the reservoir's length does not matter; it makes each cell ten times cheaper (530
 # particles at 0.01 m, 15,300 at 0.00125 m). The end time, 0.05 s (500 steps at dt = 1e-4 s), is long
 # enough for the explicit viscous instability to show: the fastest mode grows by |1 - dt/dt_lim * 2| a step,
-# from round-off (1e-16) to the noise guard's floor in 500 steps down to dt = 1.07 dt_lim. The full map
-# (l0 = 0.00125 m, where adaptive explicit steps at 1e4 mu_B take 2.4e-6 s, 21,000 steps) is a slow run of
-# hours at this code's 13 microseconds per particle-step; the report of this study lists the cells run.
+# from round-off (1e-16) to the noise guard's floor in 500 steps down to dt = 1.07 dt_lim. At l0 = 0.00125 m
+# adaptive explicit steps at 1e4 mu_B would be 0.9 x 2.7e-6 s or less (21,000 to 35,000 steps, hours of
+# run time at 15,300 particles): the Cross rows set dt_min = 5e-6 s, so those cells give up at once
+# ("dt collapsed") and explicit viscosity is reported as impractical there, while the same cells at
+# 0.0025 m (0.9 x 5.8e-6 s and up) still run.
 #
 # Rows of the map (cases are the runs below x the sweep):
 #   - reservoir, Cross fluid: mu_0/mu_B = 1e3 and 1e4 (sweep plateau_ratio), fixed dt = 1e-4 s and
@@ -126,7 +128,9 @@ time:
 metrics:
   - {name: front_position, length: column_width, attached: 2}
 runs:
-  - {scene: reservoir, fluid: cross}
+  - scene: reservoir
+    fluid: cross
+    time: {dt_min: 5.0e-6}     # s: adaptive explicit gives up below this (see above)
   - scene: reservoir
     fluid: [bingham_tau0, newtonian]
     methods: [mps_explicit, xc_explicit, isph_explicit]
