@@ -26,7 +26,11 @@ What the checks claim, and why the tolerances are what they are:
 - operator sets, at an interior particle of a square/cubic lattice with the set's own
   ``OperatorSet.lattice_tolerance`` (relative; 1e-9 for a set exact on the lattice such as MPS, the
   kernel's lattice quadrature error for SPH): the gradient of a constant is 0 and of a linear field
-  its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d. On random clouds (minimum
+  its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d. On lattices jittered by up to
+  0.1 l0 per coordinate (:func:`check_jittered_gradient`): the gradient of a constant is 0 and the
+  error of the gradient of a linear field stays within its first-order bound E_lat + eps C1, C1 the
+  operator's own sensitivity to moving each particle (measured by finite differences; the reason
+  is Taylor's theorem, the derivation is in the function). On random clouds (minimum
   spacing 0.6 l0, no pair within 1e-6 re of the support radius, where being a neighbour is
   round-off): results do not depend on the particle order, on a translation, nor (rotated
   back) on a rotation, to 1e-9 of their scale; ``laplacian_coefficients`` are symmetric
@@ -39,10 +43,12 @@ What the checks claim, and why the tolerances are what they are:
 """
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numba
 import numpy as np
 from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
@@ -51,6 +57,7 @@ from .components import Kernel, OperatorSet, Rheology
 from .lattice_constants import lattice_offsets
 from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
+from .simulation import threads_for
 from .state import FLUID, Pairs
 
 settings.register_profile("mpsph-ci", max_examples=15, deadline=None, phases=[Phase.explicit, Phase.generate],
@@ -75,6 +82,20 @@ def _require(ok: bool, component, prop: str, case: str, size: float, allowed: fl
 
 
 # ----------------------------------------------------------------------------- strategies
+
+def _serial(check: Callable) -> Callable:
+    """Run a check on the numba threads a run of its size gets (:func:`mpsph.simulation.threads_for`: one
+    for these small clouds; a second thread costs more than it saves, up to 7x on a busy machine)."""
+    @functools.wraps(check)
+    def run(*args, **kwargs):
+        threads = numba.get_num_threads()
+        numba.set_num_threads(threads_for(1000))
+        try:
+            return check(*args, **kwargs)
+        finally:
+            numba.set_num_threads(threads)
+    return run
+
 
 def lattice(side: int, dim: int, l0: float = 1.0) -> np.ndarray:
     """A square (2D) or cubic (3D) lattice of side**dim points at spacing l0 (m), corner at the origin."""
@@ -164,6 +185,7 @@ def _run(test: Callable) -> None:
 
 # ----------------------------------------------------------------------------- kernels
 
+@_serial
 def check_kernel(kernel: Kernel, dims: Sequence[int] = (2, 3), radii_: Sequence[float] = (0.021, 0.031, 1.0, 4.1)) -> None:
     """Every kernel property of the module docstring, for each dimension and support radius (m)."""
     for dim in dims:
@@ -200,6 +222,7 @@ def _prepared(operators: OperatorSet, kernel: Kernel, l0: float, dim: int) -> Op
     return operators
 
 
+@_serial
 def check_lattice_consistency(operators: OperatorSet, kernel: Kernel, dim: int = 2, l0: float = 0.01,
                               radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1), tolerance: float | None = None) -> None:
     """Gradient and Laplacian of constant, linear and quadratic fields at an interior lattice particle,
@@ -227,6 +250,132 @@ def check_lattice_consistency(operators: OperatorSet, kernel: Kernel, dim: int =
         _require(err <= tol, operators, "Laplacian of |x|^2 is 2d", case, err, tol)
 
 
+def jittered_lattices(dim: int = 2, max_jitter: float = 0.1) -> st.SearchStrategy[tuple[int, float, bool]]:
+    """Jitters of a lattice: (seed, eps, corners). Every point moves by eps l0 times a displacement
+    uniform in [-1, 1]^dim (``corners`` False) or at a random corner of that box (True: where the
+    worst cases of a first-order bound lie); eps log-uniform in [1e-4, ``max_jitter``] (a jump in the
+    positions stands out against a first-order bound at small eps), or 0. See :func:`jitter`."""
+    eps = st.one_of(st.just(0.0), st.floats(-4.0, float(np.log10(max_jitter))).map(lambda u: 10.0**u))
+    return st.tuples(st.integers(0, 2**32 - 1), eps, st.booleans())
+
+
+def jitter(x: np.ndarray, l0: float, seed: int, eps: float, corners: bool = False) -> np.ndarray:
+    """The points x (m) moved by eps l0 per coordinate (uniform, or at the corners: see :func:`jittered_lattices`)."""
+    step = np.random.default_rng(seed).uniform(-1.0, 1.0, x.shape)
+    return x + eps * l0 * (np.sign(step) if corners else step)
+
+
+def _linear_gradient_error(operators: OperatorSet, kernel: Kernel, x: np.ndarray, re: float, i: int) -> np.ndarray:
+    """E = G - I at particle i, column a of G the operator's gradient of the field x_a (dimensionless)."""
+    pairs = make_pairs(x, re, kernel)
+    g = operators.gradient(pairs, x)  # [particle, a, b] = d x_b / d x_a
+    return g[i].T - np.eye(x.shape[1])
+
+
+@_serial
+def jitter_sensitivity(operators: OperatorSet, kernel: Kernel, k: float, dim: int = 2, l0: float = 0.01
+                       ) -> tuple[float, float, np.ndarray]:
+    """(E_lat, C1, D) of the gradient of a linear field at an interior particle i of a lattice, re = k l0:
+    E_lat = ||G - I||_2 on the lattice, D[j, c] = dE/dx_jc l0 (a forward difference of the operator
+    itself at step 1e-7 l0: a relative error of order 1e-7 in C1, from truncation and round-off) and C1 = sum_jc ||D[j, c]||_2, the
+    first-order worst case: ||E(x + delta)||_2 <= E_lat + eps C1 + O(eps^2) for |delta_jc| <= eps l0.
+    The lattice is the disc of points within 2 re + 2 l0 of i: the gradient at i reads the points
+    within re of i, and a volume (an SPH density) those within re of them."""
+    re = k * l0
+    reach = int(np.ceil(2 * k)) + 2
+    x = lattice(2 * reach + 1, dim, l0) - reach * l0
+    x = x[np.linalg.norm(x, axis=1) <= reach * l0 + 1e-9 * l0]
+    i = int(np.argmin(np.linalg.norm(x, axis=1)))
+    ops = _prepared(operators, kernel, l0, dim)
+    base = _linear_gradient_error(ops, kernel, x, re, i)
+    h = 1e-7 * l0
+    D = np.zeros((len(x), dim, dim, dim))
+    for j in range(len(x)):
+        for c in range(dim):
+            moved = x.copy()
+            moved[j, c] += h
+            D[j, c] = (_linear_gradient_error(ops, kernel, moved, re, i) - base) * l0 / h
+    C1 = float(sum(np.linalg.norm(D[j, c], 2) for j in range(len(x)) for c in range(dim)))
+    return float(np.linalg.norm(base, 2)), C1, D
+
+
+@_serial
+def check_jittered_gradient(operators: OperatorSet, kernel: Kernel, dim: int = 2, l0: float = 0.01,
+                            radii_: Sequence[float] = (3.1,), max_jitter: float = 0.1,
+                            sensitivity: float | None = None) -> dict[float, tuple[float, float]]:
+    """The gradient of a linear field on jittered lattices, within its first-order bound.
+
+    Each point of a lattice is moved by at most eps l0 per coordinate (eps <= ``max_jitter``). The error
+    E = G - I of the gradient of the linear field x (G a = grad(a . x) for every a) at an interior
+    particle then obeys, by Taylor's theorem and the triangle inequality,
+
+        ||E||_2 <= E_lat + eps C1 + O(eps^2),   C1 = sum_jc ||dE/dx_jc||_2 l0,
+
+    E_lat its lattice error and C1 the operator's first-order sensitivity to moving each point
+    (:func:`jitter_sensitivity`, measured on the operator itself, so the bound holds for any form of
+    gradient and any particle volume). The check requires ||E||_2 <= E_lat + eps C1 on random and
+    corner jitters (hypothesis) and on the explicit worst cases of the linearisation (delta_jc =
+    +-eps l0 sign(<dE/dx_jc, S>) for S = I and three traceless directions, eps = ``max_jitter``), and a gradient
+    of a constant of 0 (1e-9). The O(eps^2) term is not allowed for: up to eps = 0.1 the built-ins stay
+    at 0.13 to 0.59 of the bound (tests/test_testing_kit.py), so a set that needs more than the
+    first-order bound there is not smooth in the particle positions: a weight that does not vanish
+    at the support radius, for one, jumps as neighbours cross it. With ``sensitivity`` (a claim, such
+    as the value a plugin documents) C1 must not exceed it, and the bound uses the claim.
+    Returns {k: (E_lat, C1)}.
+    """
+    out = {}
+    for k in radii_:
+        re = k * l0
+        E_lat, C1, D = jitter_sensitivity(operators, kernel, k, dim, l0)
+        out[k] = (E_lat, C1)
+        if sensitivity is not None:
+            _require(C1 <= sensitivity, operators, "first-order jitter sensitivity C1 within its claim",
+                     f"an interior particle of a lattice, re = {k:g} l0, {dim}D", C1, sensitivity)
+            C1 = sensitivity
+        reach = int(np.ceil(2 * k)) + 2
+        x0 = lattice(2 * reach + 1, dim, l0) - reach * l0
+        x0 = x0[np.linalg.norm(x0, axis=1) <= reach * l0 + 1e-9 * l0]
+        i = int(np.argmin(np.linalg.norm(x0, axis=1)))
+        ops = _prepared(operators, kernel, l0, dim)
+
+        def one(x, eps, case):
+            err = float(np.linalg.norm(_linear_gradient_error(ops, kernel, x, re, i), 2))
+            allowed = E_lat + eps * C1
+            _require(err <= allowed, operators, "gradient of a linear field within its first-order jitter bound "
+                     f"E_lat + eps C1 (E_lat = {E_lat:.3g}, C1 = {C1:.3g})", case, err, allowed)
+            g0 = float(np.abs(ops.gradient(make_pairs(x, re, kernel), np.full(len(x), 3.0))[i]).max() * l0)
+            _require(g0 < 1e-9, operators, "gradient of a constant is 0", case, g0, 1e-9)
+
+        directions = [np.eye(dim)] + [np.diag([1.0, -1.0] + [0.0] * (dim - 2))]
+        off = np.zeros((dim, dim))
+        off[0, 1] = off[1, 0] = 1.0
+        directions.append(off)
+        skew = np.zeros((dim, dim))
+        skew[0, 1], skew[1, 0] = 1.0, -1.0
+        directions.append(skew)
+        for n, S in enumerate(directions):
+            for sign in (1.0, -1.0):
+                step = sign * np.sign(np.einsum("jcab,ab->jc", D, S))
+                eps = max_jitter
+                while not _clear_of_the_support(x0 + eps * l0 * step, re):  # a pair exactly at re: step back
+                    eps *= 0.999
+                one(x0 + eps * l0 * step, eps,
+                    f"the worst case of the linearisation along direction {n} ({'+' if sign > 0 else '-'}), "
+                    f"eps = {eps:g}, re = {k:g} l0, {dim}D, kernel '{kernel.name}'")
+
+        @given(jittered_lattices(dim, max_jitter))
+        def random_jitter(draw):
+            seed, eps, corners = draw
+            x = jitter(x0, l0, seed, eps, corners)
+            assume(_clear_of_the_support(x, re))
+            one(x, eps,
+                f"a lattice jittered by eps = {eps:.3g} l0 ({'corners' if corners else 'uniform'}, seed {seed}), "
+                f"re = {k:g} l0, {dim}D, kernel '{kernel.name}'")
+
+        _run(random_jitter)
+    return out
+
+
 def _all_outputs(ops: OperatorSet, pairs: Pairs, x: np.ndarray, p: np.ndarray, u: np.ndarray, mu: np.ndarray):
     return {"number_density": ops.number_density(pairs), "gradient": ops.gradient(pairs, p),
             "divergence": ops.divergence(pairs, u), "laplacian": ops.laplacian(pairs, p),
@@ -234,12 +383,17 @@ def _all_outputs(ops: OperatorSet, pairs: Pairs, x: np.ndarray, p: np.ndarray, u
             "viscous_acceleration": ops.viscous_acceleration(pairs, u, mu, 1000.0)}
 
 
+@_serial
 def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[int] = (2,), l0: float = 0.01,
-                       radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1), tolerance: float | None = None) -> None:
+                       radii_: Sequence[float] = (2.1, 2.6, 3.1, 4.1), tolerance: float | None = None,
+                       jitter_radii: Sequence[float] = (3.1,)) -> None:
     """Every operator property of the module docstring (lattice consistency at ``radii_`` to ``tolerance``,
-    see :func:`check_lattice_consistency`, then random clouds)."""
+    see :func:`check_lattice_consistency`; the jittered-lattice bound at ``jitter_radii``, see
+    :func:`check_jittered_gradient`; then random clouds)."""
     for dim in dims:
         check_lattice_consistency(operators, kernel, dim, l0, radii_, tolerance)
+        if jitter_radii:
+            check_jittered_gradient(operators, kernel, dim, l0, jitter_radii)
 
         def cloud_case(x, k, seed):
             """(rng, re, prepared operators, description) of one random cloud; degenerate clouds are skipped."""
@@ -307,6 +461,7 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
 
 # ----------------------------------------------------------------------------- rheologies
 
+@_serial
 def check_rheology(rheology: Rheology, *, shear_thinning: bool = False, bounds: tuple[float, float] | None = None,
                    yield_stress: float | None = None, yield_rate: float | None = None,
                    newtonian: float | None = None) -> None:
@@ -349,5 +504,6 @@ def check_rheology(rheology: Rheology, *, shear_thinning: bool = False, bounds: 
     _run(pointwise)
 
 
-__all__ = ["PropertyViolation", "check_kernel", "check_lattice_consistency", "check_operator_set", "check_rheology",
-           "clouds", "lattice", "lattices", "make_pairs", "polynomials", "radii", "shear_rates"]
+__all__ = ["PropertyViolation", "check_jittered_gradient", "check_kernel", "check_lattice_consistency",
+           "check_operator_set", "check_rheology", "clouds", "jitter", "jitter_sensitivity", "jittered_lattices",
+           "lattice", "lattices", "make_pairs", "polynomials", "radii", "shear_rates"]

@@ -4,6 +4,18 @@ Lattice errors of the SPH operators (cubic spline, interior particle; relative, 
 linear field / Laplacian of |x|^2), the reason for ``SPHOperators.lattice_tolerance = 0.02``:
     2D  re = 2.1 l0: 0.57% / 0.33%   2.6: 1.06% / 0.01%   3.1: 0.38% / 1.54%   4.1: 0.11% / 1.14%
     3D  re = 2.1 l0: 1.71% / 0.94%   2.6: 0.38% / 1.24%   3.1: 0.18% / 0.74%   4.1: 0.01% / 0.96%
+
+On lattices jittered by eps l0 (mpsph.testing.check_jittered_gradient) the error of the gradient
+of a linear field is bounded by E_lat + eps C1 to first order. C1 of the built-ins (2D, measured by
+mpsph.testing.jitter_sensitivity; the split and damped variants have the same gradient):
+    re/l0                      2.1    2.6    3.1    4.1
+    mps (re/r - 1)             6.58   5.61   4.93   4.01
+    xiang_chen (cubic spline)  8.47   6.45   5.30   4.03
+    sph (cubic spline, 1/n)    4.64   4.27   3.59   3.05
+The SPH form, with its volumes 1/n_j, moves least with its particles; all fall as the support
+widens (more neighbours average the displacements). The worst error found (40 random and corner
+jitters per cell at eps = 0.01, 0.1 and 0.2; the linearisation's worst cases at 0.1) is 0.13 to 0.59
+of the first-order bound, and at most 0.70 at eps = 0.2: the O(eps^2) term is small up to 0.1 l0.
 """
 from __future__ import annotations
 
@@ -11,7 +23,8 @@ import numpy as np
 import pytest
 
 import mpsph
-from mpsph.testing import PropertyViolation, check_kernel, check_operator_set, check_rheology
+from mpsph.testing import (PropertyViolation, check_jittered_gradient, check_kernel, check_lattice_consistency,
+                           check_operator_set, check_rheology, jitter_sensitivity)
 from mpsph_plugins.isph_shao_lo_2003 import SPHOperators
 from mpsph_plugins.mps_koshizuka_oka_1996 import MPSOperators, MPSWeight
 from mpsph_plugins.mps_xiang_chen_2012 import XiangChenOperators
@@ -46,6 +59,33 @@ def test_builtin_operator_sets_in_3d(operators, kernel):
     from mpsph.testing import check_lattice_consistency
 
     check_lattice_consistency(operators, kernel, dim=3)
+
+
+#: C1 of the table in the module docstring, each cell rounded up in its last digit
+SENSITIVITY = {("mps", 2.1): 6.59, ("mps", 3.1): 4.94, ("xiang_chen", 3.1): 5.31, ("sph", 2.6): 4.28,
+               ("sph", 3.1): 3.59}
+
+
+@pytest.mark.parametrize("operators, kernel, k", [
+    (MPSOperators(), MPSWeight(), 2.1), (SPHOperators(), CubicSpline(), 2.6),
+], ids=["mps-2.1", "sph-2.6"])
+def test_builtin_gradients_on_jittered_lattices(operators, kernel, k):
+    """The first-order jitter bound with the documented sensitivity as the claim (3.1 l0, the
+    flagship's MPS radius, runs in test_builtin_operator_sets; 2.6 l0 is the flagship's ISPH radius)."""
+    out = check_jittered_gradient(operators, kernel, radii_=(k,), sensitivity=SENSITIVITY[(operators.name, k)])
+    E_lat, C1 = out[k]
+    assert C1 > 0.99 * SENSITIVITY[(operators.name, k)]  # the claim is the measured value, not a wide margin
+    assert E_lat < (1e-12 if operators.name != "sph" else 0.02)  # exact on the lattice; SPH: lattice_tolerance
+
+
+def test_sph_is_least_sensitive_to_jitter():
+    """At the same support (3.1 l0) the SPH gradient with volumes 1/n_j moves least with its particles."""
+    c = {name: jitter_sensitivity(ops, kernel, 3.1)[1] for name, ops, kernel in
+         [("mps", MPSOperators(), MPSWeight()), ("xiang_chen", XiangChenOperators(), CubicSpline()),
+          ("sph", SPHOperators(), CubicSpline())]}
+    assert c["sph"] < c["mps"] < c["xiang_chen"], c
+    for name, value in c.items():
+        assert SENSITIVITY[(name, 3.1)] - 0.015 < value <= SENSITIVITY[(name, 3.1)], (name, value)
 
 
 def test_builtin_rheologies():
@@ -110,6 +150,18 @@ class LeakyMomentum(SPHOperators):
         return self.gradient(pairs, p) / rho
 
 
+class NonVanishingWeight(MPSWeight):
+    """w = re/r, the MPS weight without its - 1: it does not vanish at the support radius (w(re) = 1)."""
+
+    name = "non_vanishing"
+
+    def weight(self, r, re, dim):
+        return np.where(np.asarray(r) < re, re / np.maximum(r, 1e-300), 0.0)
+
+    def derivative(self, r, re, dim):
+        return np.where(np.asarray(r) < re, -re / np.maximum(r, 1e-300) ** 2, 0.0)
+
+
 class NegativeAtRest(mpsph.Rheology):
     name = "negative_at_rest"
 
@@ -144,6 +196,23 @@ def test_a_dependence_on_the_particle_order_is_caught():
 def test_a_false_claim_of_momentum_conservation_is_caught():
     with pytest.raises(PropertyViolation, match="pressure_gradient conserves momentum"):
         check_operator_set(LeakyMomentum(), CubicSpline())
+
+
+def test_a_weight_that_jumps_at_the_support_is_caught_on_jittered_lattices():
+    """re/r is exact on the lattice (n0 is its own lattice sum) but jumps by re/re = 1 as a neighbour
+    crosses re: at re = 3.001 l0 the lattice points at 3 l0 leave the support once they move 0.0005 l0,
+    and the gradient jumps by about d/n0 = 0.04, beyond eps C1 for every jitter up to 0.016 l0 (half of the
+    log-uniform jitters the kit draws)."""
+    check_lattice_consistency(MPSOperators(), NonVanishingWeight(), radii_=(3.001,))
+    with pytest.raises(PropertyViolation, match=r"'mps' violates 'gradient of a linear field within its "
+                                                r"first-order jitter bound.*lattice jittered by eps.*kernel 'non_vanishing'"):
+        check_jittered_gradient(MPSOperators(), NonVanishingWeight(), radii_=(3.001,))
+
+
+def test_a_false_sensitivity_claim_is_caught():
+    with pytest.raises(PropertyViolation, match=r"first-order jitter sensitivity C1 within its claim.*"
+                                                r"violation 4\.93, allowed 4"):
+        check_jittered_gradient(MPSOperators(), MPSWeight(), radii_=(3.1,), sensitivity=4.0)
 
 
 def test_a_negative_viscosity_is_caught():
