@@ -1,14 +1,15 @@
 """mpsph: a plugin-based framework for comparing particle methods on free-surface flows.
 
 The core defines the interfaces (:class:`Kernel`, :class:`OperatorSet`, :class:`Rheology`,
-:class:`FreeSurfaceDetector`, :class:`PressureSolver`, :class:`Scene`, :class:`Metric`), the time
-loop, neighbour search, metrics and output; the methods themselves come from plugins.
+:class:`FreeSurfaceDetector`, :class:`PressureSolver`, :class:`Scene`, :class:`Metric`,
+:class:`Reference`), the time loop, neighbour search, metrics and output; the methods themselves
+and the analytical references come from plugins.
 For notebooks: :func:`run_study` runs a study file, :func:`load_case` and :func:`load_results` read
 results back as numpy arrays (:mod:`mpsph.api`).
 """
 from .api import CaseResults, load_case, load_results, run_study
 from .components import (Component, FreeSurfaceDetector, Kernel, Metric, OperatorSet, PressureSolver,
-                         Rheology, Scene, SolveInfo, CaseInfo, time_tag)
+                         Reference, Rheology, Scene, SolveInfo, CaseInfo, time_tag)
 from .errors import MpsphError, PluginError, SimulationError, StudyError
 from .hookspecs import hookimpl
 from .params import Params, param
@@ -17,6 +18,7 @@ from .state import DUMMY, FLUID, WALL, Pairs, State
 
 __version__ = "0.1.0"
 __all__ = ["Component", "FreeSurfaceDetector", "Kernel", "Metric", "OperatorSet", "PressureSolver",
-           "Rheology", "Scene", "SolveInfo", "CaseInfo", "time_tag", "MpsphError", "PluginError", "SimulationError", "StudyError",
+           "Reference", "Rheology", "Scene", "SolveInfo", "CaseInfo", "time_tag", "MpsphError", "PluginError",
+           "SimulationError", "StudyError",
            "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State",
            "run_study", "load_case", "load_results", "CaseResults"]

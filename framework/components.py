@@ -230,6 +230,33 @@ class CaseInfo:
     records: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
+_UNSET: Any = object()  # a metric whose reference is not resolved yet
+
+
+class Reference(Component, ABC):
+    """An analytical solution that metrics compare against (hydrostatic pressure, channel profiles, ...).
+
+    ``quantities`` names what it gives (``"u_x"`` in m/s, ``"p"`` in Pa, ``"runout"`` in m, ...);
+    ``evaluate`` returns one in SI units for a case (:class:`CaseInfo`: its scene, fluid density and
+    rheology), at points ``x`` ((n, dim), m: an array of n values) and/or times ``t`` (s), or as a
+    single number for a quantity of the whole case (x None). None where the solution does not apply
+    to the case (a fluid without a yield stress has no static deposit).
+    """
+
+    kind = "reference"
+    quantities: ClassVar[tuple[str, ...]] = ()
+
+    @abstractmethod
+    def evaluate(self, quantity: str, case: CaseInfo, x: np.ndarray | None = None,
+                 t: float | np.ndarray | None = None) -> np.ndarray | float | None:
+        """``quantity`` (one of :attr:`quantities`, SI units) for ``case`` at points ``x`` (m) and times ``t`` (s)."""
+
+    def unknown(self, quantity: str) -> ValueError:
+        """The error for a quantity this reference does not give (raise it from :meth:`evaluate`)."""
+        return ValueError(f"reference {self.name!r} gives {', '.join(self.quantities) or 'nothing'}, "
+                          f"not {quantity!r}")
+
+
 def time_tag(t: float) -> str:
     """A time (s) as it appears in summary keys and file names: ``0.37s`` (``%g`` format)."""
     return f"{float(t):g}s"
@@ -252,6 +279,28 @@ class Metric(Component, ABC):
     #: the summary keys of :meth:`evaluate` that are errors against a reference (dimensionless; a
     #: signed one counts by its magnitude): the report draws each against the run time
     errors: ClassVar[tuple[str, ...]] = ()
+    #: the quantity (one of :attr:`Reference.quantities`) the metric asks of its analytical reference,
+    #: named by its ``analytical`` parameter; None: the metric compares against no :class:`Reference`
+    reference_quantity: ClassVar[str | None] = None
+    _reference: Any = _UNSET
+
+    @classmethod
+    def reference_choice(cls, params: Params) -> str | dict[str, Any] | None:
+        """The analytical reference that ``params`` name, as a study writes it (a name, or a mapping with
+        ``name`` and the reference's parameters); None for none. By default ``params.analytical``; a
+        metric maps its older keys onto a reference here."""
+        return getattr(params, "analytical", None)
+
+    def reference(self) -> Reference | None:
+        """The :class:`Reference` instance :meth:`reference_choice` names, or None. A metric of a study
+        gets it from the study's registry (``ComponentSpec.create``); one made directly builds it from
+        the installed plugins on first use."""
+        if self._reference is _UNSET:
+            from .registry import default_registry
+            from .study import create_reference
+
+            self._reference = create_reference(type(self), self.params, default_registry())
+        return self._reference
 
     @abstractmethod
     def sample(self, state: State, scene: SceneData) -> dict[str, float]: ...
@@ -293,4 +342,5 @@ KINDS: dict[str, type[Component]] = {
     "pressure": PressureSolver,
     "scene": Scene,
     "metric": Metric,
+    "reference": Reference,
 }

@@ -47,6 +47,11 @@ def mpsph_metrics() -> list[type]:
     """Metric classes (:class:`mpsph.Metric`) this plugin provides."""
 
 
+@hookspec
+def mpsph_references() -> list[type]:
+    """Analytical reference classes (:class:`mpsph.Reference`) this plugin provides."""
+
+
 #: hook name -> component kind it provides
 HOOK_KINDS = {
     "mpsph_kernels": "kernel",
@@ -56,4 +61,5 @@ HOOK_KINDS = {
     "mpsph_pressure_solvers": "pressure",
     "mpsph_scenes": "scene",
     "mpsph_metrics": "metric",
+    "mpsph_references": "reference",
 }

@@ -2,10 +2,11 @@
 
 A case (one method at one spacing of a study) is identified by the SHA-256 of everything that can
 change its result: the scene, the fluid, the method, the spacing, the time control, the metrics
-and figures asked for, and the source code of mpsph and of every plugin module the case uses.
-A finished (or failed) case writes ``outcome.json`` (its summary row, metric series and recorded
-arrays) atomically, last, into its folder; a rerun of the study finds it under the same key and
-skips the case. A case interrupted before that write has no outcome and runs again from the start.
+(with their analytical references) and figures asked for, and the source code of mpsph and of
+every plugin module the case uses. A finished (or failed) case writes ``outcome.json`` (its summary
+row, metric series and recorded arrays) atomically, last, into its folder; a rerun of the study
+finds it under the same key and skips the case. A case interrupted before that write has no
+outcome and runs again from the start.
 """
 from __future__ import annotations
 
@@ -60,8 +61,12 @@ def _spec(spec) -> dict[str, Any] | None:
 def case_config(study, method_label: str, spacing: float, registry) -> dict[str, Any]:
     """Everything a case's result depends on, as plain data from the validated study (the key is its
     hash): parameters left at their defaults count, so a changed default changes the key."""
+    from .study import reference_spec
+
     spec = study.methods[method_label]
-    used = [study.scene, study.fluid.rheology, spec.kernel, spec.operators, spec.pressure, *study.metrics]
+    references = [r for m in study.metrics
+                  if (r := reference_spec(registry.get(m.kind, m.name), m.params, registry)[0]) is not None]
+    used = [study.scene, study.fluid.rheology, spec.kernel, spec.operators, spec.pressure, *study.metrics, *references]
     if spec.free_surface is not None:
         used.append(spec.free_surface)
     modules = sorted({registry.get(c.kind, c.name).__module__ for c in used})
@@ -69,7 +74,8 @@ def case_config(study, method_label: str, spacing: float, registry) -> dict[str,
     method |= {"radii": dict(spec.radii), "viscous_step": spec.viscous_step, "wall_velocity": spec.wall_velocity}
     return {"scene": _spec(study.scene), "fluid": {"density": study.fluid.density, "rheology": _spec(study.fluid.rheology)},
             "method": method, "spacing": float(spacing), "time": dataclasses.asdict(study.time),
-            "metrics": [_spec(m) for m in study.metrics], "figures": list(study.figures),
+            "metrics": [_spec(m) for m in study.metrics], "references": [_spec(r) for r in references],
+            "figures": list(study.figures),
             "core": _core_hash(), "plugins": {m: _module_hash(m) for m in modules}}
 
 

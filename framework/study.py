@@ -33,8 +33,8 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainValidat
                       ValidationInfo, create_model, field_validator, model_validator)
 from pydantic_core import PydanticCustomError
 
-from .components import Component
-from .errors import StudyError, nearest
+from .components import Component, Metric
+from .errors import PluginError, StudyError, nearest
 from .figures import FIELDS, field_hint
 from .guards import GuardSettings
 from .params import Params, param
@@ -56,8 +56,12 @@ class ComponentSpec:
     params: Params
 
     def create(self, registry: Registry) -> Component:
-        """A new component instance of this spec from ``registry``."""
-        return registry.get(self.kind, self.name)(self.params)
+        """A new component instance of this spec from ``registry`` (a metric with the analytical
+        :class:`~mpsph.components.Reference` its parameters name, from the same registry)."""
+        component = registry.get(self.kind, self.name)(self.params)
+        if isinstance(component, Metric):
+            component._reference = create_reference(type(component), self.params, registry)
+        return component
 
     def label(self) -> str:
         """The name with its non-default parameters, e.g. ``mps_ppe(relaxation=0.2)``, or just the name."""
@@ -260,9 +264,13 @@ def _valid(names: list[str]) -> str:
     return f"valid: {', '.join(names)}" if names else "no plugin provides one"
 
 
-def _component(registry: Registry, kind: str, value: Any) -> tuple[ComponentSpec | None, list]:
-    """A component spec from a bare name or a mapping with ``name``, or the problems found."""
+def _component(registry: Registry, kind: str, value: Any,
+               quantity: str | None = None) -> tuple[ComponentSpec | None, list]:
+    """A component spec from a bare name or a mapping with ``name``, or the problems found; a metric's
+    analytical reference is checked too, and a ``reference`` must give ``quantity`` (if not None)."""
     names = registry.names(kind)
+    if quantity is not None:
+        names = [n for n in names if quantity in registry.get(kind, n).quantities]
     if isinstance(value, str):
         name, values, name_loc = value, {}, ()
     elif isinstance(value, dict):
@@ -276,23 +284,70 @@ def _component(registry: Registry, kind: str, value: Any) -> tuple[ComponentSpec
     if not isinstance(name, str):
         return None, [(name_loc, f"expected a {kind} name, got {_show(name)} ({_valid(names)})")]
     if name not in names:
+        if name in registry.names(kind):  # a reference that lacks the quantity
+            given = ", ".join(registry.get(kind, name).quantities) or "nothing"
+            return None, [(name_loc, f"{kind} '{name}' gives {given}, not {quantity}; {_valid(names)}")]
         return None, [(name_loc, f"unknown {kind} '{name}'; {nearest(name, names)}")]
-    model = registry.get(kind, name).Params
+    cls = registry.get(kind, name)
     try:
-        return ComponentSpec(kind, name, model.model_validate(values)), []
+        spec = ComponentSpec(kind, name, cls.Params.model_validate(values))
     except ValidationError as exc:
-        return None, _problems(exc, model)
+        return None, _problems(exc, cls.Params)
     except Exception as exc:  # a plugin's own validator failing in an unexpected way
         return None, [((), f"invalid parameters for {kind} '{name}': {exc}")]
+    if issubclass(cls, Metric):
+        _, problems = reference_spec(cls, spec.params, registry)
+        if problems:
+            return None, problems
+    return spec, []
 
 
-def _component_schema(registry: Registry, kind: str) -> Any:
-    """The type a component spec of ``kind`` has in the JSON schema: a name, or a union on ``name``."""
-    classes = registry.components(kind)
+def reference_spec(metric: type[Metric], params: Params,
+                   registry: Registry) -> tuple[ComponentSpec | None, list[tuple[tuple, str]]]:
+    """The spec of the analytical reference a metric's parameters name (None for none), checked against
+    ``registry``: a known reference that gives the metric's ``reference_quantity``; or the problems
+    found, at keys under the metric's entry."""
+    try:
+        choice = metric.reference_choice(params)
+    except Exception as exc:  # a plugin's own mapping failing
+        return None, [((), f"metric '{metric.name}': cannot name its reference: {exc}")]
+    if choice is None:
+        return None, []
+    spec, problems = _component(registry, "reference", choice, metric.reference_quantity)
+    where = ("analytical",) if getattr(params, "analytical", None) is not None else ()
+    return spec, [(where + loc, msg) for loc, msg in problems]
+
+
+def create_reference(metric: type[Metric], params: Params, registry: Registry) -> Component | None:
+    """The :class:`~mpsph.components.Reference` instance a metric's parameters name, from ``registry``
+    (None for none); a name that is not there is a :class:`~mpsph.errors.PluginError`."""
+    spec, problems = reference_spec(metric, params, registry)
+    if problems:
+        raise PluginError("; ".join(f"metric '{metric.name}'" + (f" {_key(loc)}" if loc else "") + f": {msg}"
+                                    for loc, msg in problems))
+    return spec.create(registry) if spec is not None else None
+
+
+def _component_schema(registry: Registry, kind: str, quantity: str | None = None) -> Any:
+    """The type a component spec of ``kind`` has in the JSON schema: a name, or a union on ``name``
+    (for ``reference``: those that give ``quantity``, if not None). A metric's ``analytical``
+    parameter is shown as the references it may name."""
+    classes = {n: c for n, c in registry.components(kind).items()
+               if quantity is None or quantity in getattr(c, "quantities", ())}
     if not classes:
         return str
+
+    def fields(cls: type[Component]) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": (Literal[cls.name], Field(description=f"the {kind} to use"))}
+        info = cls.Params.model_fields.get("analytical")
+        if issubclass(cls, Metric) and info is not None:
+            choice = _component_schema(registry, "reference", cls.reference_quantity)
+            out["analytical"] = (Optional[choice], Field(info.default, description=info.description,
+                                                         json_schema_extra=info.json_schema_extra))
+        return out
+
     models = [create_model(f"{kind}_{name}", __base__=cls.Params, __doc__=(cls.__doc__ or "").strip() or None,
-                           name=(Literal[name], Field(description=f"the {kind} to use")))
+                           **fields(cls))
               for name, cls in sorted(classes.items())]
     specs = models[0] if len(models) == 1 else Annotated[Union[tuple(models)], Field(discriminator="name")]
     return Union[Literal[tuple(sorted(classes))], specs]

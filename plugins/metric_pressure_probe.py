@@ -7,11 +7,14 @@ out). Where no particle is near, the sample is NaN (the probe is dry).
 
 References, one of:
 
-- ``hydrostatic: <scene length>``: p = rho |g| (H - y_p), H the scene length named (the fluid depth
-  of a tank; ../shared/REFERENCE.md section 6), y_p the probe's height;
+- ``analytical: <reference>``: an analytical reference that gives ``p`` (a :class:`mpsph.Reference`:
+  a name, or a mapping with ``name`` and its parameters), evaluated at the probe point;
+- ``hydrostatic: <scene length>``: short for ``analytical: {name: hydrostatic, depth: <scene
+  length>}``, p = rho |g| (H - y_p) (plugins/reference_hydrostatic.py);
 - ``reference: <csv>``: columns ``t [s]`` and ``p [Pa]`` (units converted on load), interpolated
-  at the sample times inside the data's range;
-- neither: the study's reference run, if it has one (its probe series interpolated at this case's
+  at the sample times inside the data's range (the key keeps this meaning: analytical references
+  are named under ``analytical``);
+- none: the study's reference run, if it has one (its probe series interpolated at this case's
   sample times).
 
 Over the samples with t >= ``from_time`` (and a wet probe) the errors are relative to the
@@ -24,10 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import model_validator
 
 import mpsph
 from mpsph.data import read_table
-from mpsph.errors import MpsphError, nearest
 from mpsph.walls import shepard_average
 
 
@@ -36,6 +39,7 @@ class PressureProbe(mpsph.Metric):
 
     name = "pressure_probe"
     errors = ("probe_error_l2", "probe_error_max")
+    reference_quantity = "p"
 
     class Params(mpsph.Params):
         position: tuple[float, ...] = mpsph.param((), unit="m", description="the probe point (x, y) or (x, y, z)")
@@ -44,7 +48,23 @@ class PressureProbe(mpsph.Metric):
                                               "reference rho |g| (H - y); None: data or the reference run")
         reference: str | None = mpsph.param(None, unit="1", description="CSV of measured pressure, relative to the "
                                             "study file: columns 't [s]', 'p [Pa]'")
+        analytical: Any = mpsph.param(
+            None, unit="1", description="the analytical reference giving p (a name, or a mapping with name and "
+            "its parameters); None: hydrostatic, data or the reference run")
         from_time: float = mpsph.param(0.0, unit="s", ge=0, description="errors over the samples from this time on")
+
+        @model_validator(mode="after")
+        def _one_reference(self):
+            given = [k for k in ("analytical", "hydrostatic", "reference") if getattr(self, k) is not None]
+            if len(given) > 1:
+                raise ValueError(f"give one reference: {' or '.join(given)}, not both")
+            return self
+
+    @classmethod
+    def reference_choice(cls, params):
+        if params.hydrostatic is not None:
+            return {"name": "hydrostatic", "depth": params.hydrostatic}
+        return params.analytical
 
     def _point(self, scene) -> np.ndarray:
         point = np.asarray(self.params.position, dtype=float)
@@ -61,13 +81,10 @@ class PressureProbe(mpsph.Metric):
         return {"probe_pressure": float(p[0]) if near[0] else float("nan")}
 
     def _expected(self, t: np.ndarray, case) -> np.ndarray | None:
-        prm, scene = self.params, case.scene
-        if prm.hydrostatic is not None:
-            if prm.hydrostatic not in scene.lengths:
-                raise MpsphError(f"metric pressure_probe: hydrostatic: the scene has no length {prm.hydrostatic!r}; "
-                                 f"{nearest(prm.hydrostatic, scene.lengths)}")
-            depth = scene.lengths[prm.hydrostatic] - self._point(scene)[-1]
-            return np.full(t.shape, case.density * float(np.linalg.norm(scene.gravity)) * depth)
+        prm, reference = self.params, self.reference()
+        if reference is not None:
+            return np.broadcast_to(np.asarray(reference.evaluate("p", case, self._point(case.scene)[None, :], t),
+                                              dtype=float), t.shape)
         if prm.reference is not None:
             table = read_table(Path(case.base_dir) / prm.reference)
             td, pd = table["t"], table["p"]
@@ -96,7 +113,7 @@ class PressureProbe(mpsph.Metric):
         return out
 
     def against_run(self, series, case, reference, reference_case):
-        if self.params.hydrostatic is not None or self.params.reference is not None:
+        if self.reference() is not None or self.params.reference is not None:
             return {}
         t, p = np.asarray(series["t"]), np.asarray(series["probe_pressure"])
         tr, pr = np.asarray(reference["t"]), np.asarray(reference["probe_pressure"])

@@ -1,17 +1,10 @@
-"""Final runout of a yield-stress dam break against the static deposit (Coussot, Proust & Ancey 1996).
+"""Final runout of a yield-stress dam break against the static deposit of an analytical reference.
 
-A Bingham layer on a horizontal bed stops where its surface slope can no longer overcome the
-yield stress; in the long-wave limit the deposit behind the front is (d measured back from it)
-
-    h(d) = sqrt(2 tau_B d / (rho g))                                    (m)
-
-Coussot, Proust & Ancey 1996, "Rheological interpretation of deposits of yield stress fluids",
-J. Non-Newtonian Fluid Mech. 66, 55-70 (../shared/REFERENCE.md section 6). A column of width a and
-height H against a wall keeps a plateau of height H up to x_p and ends in that profile: the wedge is
-D = rho g H^2 / (2 tau_B) long and holds (2/3) D H, so by area conservation x_p = a - (2/3) D and
-the runout is x_p + D (for the seed's case, tau_B = 25 Pa, rho = 1200 kg/m^3, a = 2 m, H = 0.1 m:
-D = 2.354 m, x_p = 0.431 m, runout 2.785 m). A column too short for a plateau (x_p < 0) spreads
-into a pure wedge of the same area: D = (3 a H / (2 sqrt(2 tau_B/(rho g))))^(2/3).
+By default the reference is ``bingham_deposit_coussot_1996`` (Coussot, Proust & Ancey 1996:
+h(d) = sqrt(2 tau_B d/(rho g)) behind the front, with the column's area; for the seed's case,
+tau_B = 25 Pa, rho = 1200 kg/m^3, a = 2 m, H = 0.1 m, a runout of 2.785 m:
+plugins/reference_bingham_deposit_coussot_1996.py), with tau_B = ``yield_stress`` if given;
+``analytical`` names another reference that gives ``runout`` (m).
 
 Sampled: the front x_f = max x of the fluid + l0/2 (m). The summary gives the final front
 (``runout``, m), the analytical one (``runout_exact``), their relative difference
@@ -21,19 +14,22 @@ None if it never slowed down that much.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from pydantic import model_validator
 
 import mpsph
 
 
 def coussot_runout(width: float, height: float, yield_stress: float, density: float, gravity: float) -> float:
-    """Runout (m, from the wall) of the static deposit of a column width x height (m), 2D."""
-    k = 2.0 * yield_stress / (density * gravity)  # h^2 = k d, m
-    wedge = height**2 / k
-    plateau = width - 2.0 / 3.0 * wedge
-    if plateau >= 0.0:
-        return plateau + wedge
-    return (3.0 * width * height / (2.0 * np.sqrt(k))) ** (2.0 / 3.0)
+    """Runout (m, from the wall) of the static deposit of a column width x height (m), 2D: the
+    ``bingham_deposit_coussot_1996`` reference's, for callers of this module's older function."""
+    scene = mpsph.SceneData(np.zeros((1, 2)), np.zeros(1, np.int8), min(width, height), np.array([0.0, -gravity]),
+                            (np.zeros(2), np.array([width, height])),
+                            lengths={"column_width": width, "column_height": height})
+    case = mpsph.CaseInfo("", scene.l0, scene, density, 0.0, ".")
+    return Runout(yield_stress=yield_stress).reference().evaluate("runout", case)
 
 
 class Runout(mpsph.Metric):
@@ -41,25 +37,32 @@ class Runout(mpsph.Metric):
 
     name = "runout"
     errors = ("runout_error",)
+    reference_quantity = "runout"
 
     class Params(mpsph.Params):
         yield_stress: float | None = mpsph.param(None, unit="Pa", gt=0, description="tau_B of the deposit law "
                                                  "(default: the rheology's yield_stress or bingham_yield_stress)")
+        analytical: Any = mpsph.param(
+            None, unit="1", description="the analytical reference giving runout (a name, or a mapping with name "
+            "and its parameters); default: bingham_deposit_coussot_1996 with yield_stress")
         stop_speed: float = mpsph.param(0.01, unit="m/s", gt=0, description="front speed below which it has stopped")
         window: float = mpsph.param(0.5, unit="s", gt=0, description="time over which the front speed is measured")
 
+        @model_validator(mode="after")
+        def _one_reference(self):
+            if self.yield_stress is not None and self.analytical is not None:
+                raise ValueError("give 'yield_stress' (of the Coussot et al. deposit) or 'analytical', not both")
+            return self
+
+    @classmethod
+    def reference_choice(cls, params):
+        if params.analytical is not None:
+            return params.analytical
+        return {"name": "bingham_deposit_coussot_1996"} | (
+            {"yield_stress": params.yield_stress} if params.yield_stress is not None else {})
+
     def sample(self, state, scene):
         return {"runout_front": float(np.max(state.x[state.kind == mpsph.FLUID, 0]) + 0.5 * scene.l0)}
-
-    def _yield_stress(self, case) -> float | None:
-        if self.params.yield_stress is not None:
-            return self.params.yield_stress
-        params = getattr(case.rheology, "params", None)
-        for key in ("yield_stress", "bingham_yield_stress"):
-            value = getattr(params, key, None)
-            if value:
-                return float(value)
-        return None
 
     def evaluate(self, series, case):
         t = np.asarray(series["t"], dtype=float)
@@ -73,12 +76,9 @@ class Runout(mpsph.Metric):
             first_still = (moving[-1] + 1) if moving else 0
             if first_still <= settled[-1]:
                 out["stop_time"] = float(t[first_still])
-        tau = self._yield_stress(case)
-        lengths = case.scene.lengths
-        if tau is not None and "column_width" in lengths and "column_height" in lengths:
-            exact = coussot_runout(lengths["column_width"], lengths["column_height"], tau, case.density,
-                                   float(np.linalg.norm(case.scene.gravity)))
-            out.update(runout_exact=exact, runout_error=(out["runout"] - exact) / exact)
+        exact = self.reference().evaluate("runout", case)  # None: no static deposit (no yield stress)
+        if exact is not None:
+            out.update(runout_exact=float(exact), runout_error=(out["runout"] - exact) / exact)
         return out
 
 

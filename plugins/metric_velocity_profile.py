@@ -1,11 +1,12 @@
-"""The velocity profile across a channel against plane Poiseuille or Couette flow.
+"""The velocity profile across a channel against an analytical one (plane Poiseuille or Couette).
 
-Poiseuille (body force f, G = rho f, half-gap h, y from the lower wall; Bingham yield stress tau_B
-and plastic viscosity mu_B, tau_B = 0 for a Newtonian fluid, ../shared/REFERENCE.md section 6):
-plug half-width y0 = tau_B/G about the centreline; for y <= h - y0,
-u = (G (h y - y^2/2) - tau_B y)/mu_B, and the plug moves at U = (G h - tau_B)^2/(2 mu_B G).
-Couette (top wall at speed U, gap H, no body force): u = U y/H, and the shear stress is uniform,
-mu(U/H) U/H for any rheology mu(|gamma|).
+The exact profile u_x(y) comes from the analytical reference the metric names (a
+:class:`mpsph.Reference` that gives ``u_x``): ``analytical`` (a name or a mapping with ``name`` and
+its parameters), by default the one ``flow`` names: ``poiseuille`` (body force; Newtonian or Bingham
+with its plug, plugins/reference_poiseuille.py) or ``couette`` (moving top wall,
+plugins/reference_couette.py). ``flow`` also says what else is measured: the plug half-width of a
+Poiseuille flow (against the reference's ``plug_half_width``, if it gives one) or the uniform shear
+rate and stress of a Couette flow (against its ``shear_rate`` and ``shear_stress``).
 
 The profile is the mean u_x of the fluid particles in each row of the initial lattice (y from the
 lower wall plane, y = 0), at the last sample or, with ``window`` > 0, averaged over the samples of
@@ -13,12 +14,12 @@ the last ``window`` seconds (rows sliding past each other make the instantaneous
 The error is the RMS over the rows of u - u_exact, relative to the plug (centreline) speed of a
 Poiseuille flow or to the wall speed of a Couette flow.
 
-Plug half-width (Poiseuille). In the sheared zone the exact shear rate is
-|du/dy| = (G s - tau_B)/mu_B, s = |y - h| the distance from the centreline: linear in s, zero at the
-yield surface s = y0. ``plug_half_width`` is where the straight line fitted (least squares) to the
-simulated shear rate of the sheared zone meets zero. The shear rate is the one-sided difference of
-neighbouring rows, at their midpoint (exact for the piecewise-quadratic profile wherever both rows
-are sheared); the fit takes the midpoints whose rate is at least ``shear_fit`` of the largest one, so
+Plug half-width (Poiseuille). In the sheared zone of a Bingham fluid (plastic viscosity mu_B, yield
+stress tau_B, G = rho f) the exact shear rate is |du/dy| = (G s - tau_B)/mu_B, s = |y - h| the
+distance from the centreline: linear in s, zero at the yield surface s = y0 = tau_B/G.
+``plug_half_width`` is where the straight line fitted (least squares) to the simulated shear rate of
+the sheared zone meets zero. The shear rate is the one-sided difference of neighbouring rows, at
+their midpoint (exact for the piecewise-quadratic profile wherever both rows are sheared); the fit takes the midpoints whose rate is at least ``shear_fit`` of the largest one, so
 the midpoint that straddles the yield surface (at most l0/(2 (h - y0)) of the largest rate) and the
 plug are left out. On the exact profile sampled on the rows this gives y0 to round-off at any
 resolution. Threshold definitions do not: "the rows within x of the top speed" reaches
@@ -33,9 +34,12 @@ Couette stress. ``profile_shear_rate`` is the slope of the least-squares line th
 least ``wall_band`` rows from either wall; ``profile_stress`` is the mean viscosity of the fluid
 particles in those rows (the simulation's own mu, from its strain-rate stage) times that slope: the
 stress the viscous term carries across the channel. Both are sampled and averaged over the window;
-``profile_stress_exact`` is mu(U/H) U/H of the study's rheology.
+``profile_stress_exact`` and ``profile_shear_rate_exact`` are the reference's (Couette: mu(U/H) U/H
+of the study's rheology and U/H).
 """
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -43,14 +47,19 @@ import mpsph
 
 
 class VelocityProfile(mpsph.Metric):
-    """u_x(y) across a channel and its error against the analytical Poiseuille or Couette profile."""
+    """u_x(y) across a channel and its error against an analytical profile (Poiseuille, Couette)."""
 
     name = "velocity_profile"
     errors = ("profile_error_rms",)
+    reference_quantity = "u_x"
 
     class Params(mpsph.Params):
         flow: str = mpsph.param("poiseuille", unit="1", pattern="^(poiseuille|couette)$",
-                                description="the analytical flow: poiseuille (body force) or couette (moving wall)")
+                                description="the flow: poiseuille (body force; the plug half-width is measured) "
+                                            "or couette (moving wall; the shear rate and stress are measured)")
+        analytical: Any = mpsph.param(
+            None, unit="1", description="the analytical reference giving u_x (a name, or a mapping with name "
+            "and its parameters); default: the one flow names")
         window: float = mpsph.param(0.0, unit="s", ge=0,
                                     description="average the profile (and the Couette stress) over the samples "
                                                 "of the last window seconds; 0: the last sample only")
@@ -91,19 +100,21 @@ class VelocityProfile(mpsph.Metric):
             out |= {"profile_shear_rate": slope, "profile_stress": mu * abs(slope)}
         return out
 
+    @classmethod
+    def reference_choice(cls, params):
+        return params.analytical if params.analytical is not None else params.flow
+
     def exact(self, y, case):
-        scene, rheology = case.scene, case.rheology
-        prm = rheology.params
-        if self.params.flow == "couette":
-            speed = float(np.max(np.abs(scene.u[:, 0])))
-            return speed * y / scene.lengths["gap"]
-        h = scene.lengths["half_gap"]
-        G = case.density * scene.gravity[0]
-        tau = getattr(prm, "yield_stress", 0.0)
-        mu = getattr(prm, "plastic_viscosity", None) or getattr(prm, "viscosity")
-        s = np.minimum(y, 2 * h - y)  # distance from the nearer wall
-        sheared = np.minimum(s, max(h - tau / G, 0.0))
-        return (G * (h * sheared - sheared**2 / 2) - tau * sheared) / mu
+        """The reference's u_x (m/s) at the heights y (m) of the rows."""
+        x = np.zeros((len(y), case.scene.dim))
+        x[:, 1] = y
+        return np.asarray(self.reference().evaluate("u_x", case, x), dtype=float)
+
+    def _quantity(self, name: str, case) -> float | None:
+        """A number of the reference's for the whole case, None if it does not give one."""
+        ref = self.reference()
+        value = ref.evaluate(name, case) if name in ref.quantities else None
+        return None if value is None else float(value)
 
     def _window(self, t: np.ndarray) -> np.ndarray:
         """Which samples (times t) fall in the averaging window (the last one if window = 0)."""
@@ -138,22 +149,21 @@ class VelocityProfile(mpsph.Metric):
         if self.params.flow == "poiseuille":
             h = case.scene.lengths["half_gap"]
             width = plug_half_width(y, u, h, self.params.shear_fit)
-            exact_width = float(min(getattr(case.rheology.params, "yield_stress", 0.0)
-                                    / (case.density * case.scene.gravity[0]), h))
+            exact_width = self._quantity("plug_half_width", case)
             out |= {"plug_half_width": width, "plug_half_width_exact": exact_width,
-                    "plug_half_width_error_l0": (width - exact_width) / l0,
+                    "plug_half_width_error_l0": (width - exact_width) / l0 if exact_width is not None else None,
                     "plug_rigid_half_width": rigid_half_width(y, u, h, self.params.plug_tolerance)}
         else:
             t = np.asarray(series.get("t", []), dtype=float)
             keep = self._window(t)
-            rate_exact = wall_speed / case.scene.lengths["gap"]
-            stress_exact = float(case.rheology.viscosity(np.array([rate_exact]))[0] * rate_exact)
+            rate_exact = self._quantity("shear_rate", case)
+            stress_exact = self._quantity("shear_stress", case)
             rate = float(np.nanmean(np.asarray(series["profile_shear_rate"])[keep])) if keep.any() else np.nan
             stress = float(np.nanmean(np.asarray(series["profile_stress"])[keep])) if keep.any() else np.nan
             out |= {"profile_shear_rate": rate, "profile_shear_rate_exact": rate_exact,
-                    "profile_shear_rate_error": rate / rate_exact - 1.0,
+                    "profile_shear_rate_error": rate / rate_exact - 1.0 if rate_exact else None,
                     "profile_stress": stress, "profile_stress_exact": stress_exact,
-                    "profile_stress_error": stress / stress_exact - 1.0}
+                    "profile_stress_error": stress / stress_exact - 1.0 if stress_exact else None}
         return out
 
 

@@ -23,7 +23,8 @@ from mpsph.study import parse_study
 BASE = yaml.safe_load((STUDIES / "martin_moyce_1952.yaml").read_text())
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(-1e3, 1e3), st.sampled_from([float("nan"), float("inf")]),
-                    st.text(max_size=8), st.sampled_from(["mps", "sph", "cubic_spline", "0.01", "-1", "inf"]))
+                    st.text(max_size=8), st.sampled_from(["mps", "sph", "cubic_spline", "hydrostatic", "couette", "0.01", "-1",
+                                                           "inf"]))
 values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=3),
                                                        st.dictionaries(st.text(max_size=6), inner, max_size=3)),
                       max_leaves=6)
