@@ -282,7 +282,7 @@ class Metric(Component, ABC):
     #: the quantity (one of :attr:`Reference.quantities`) the metric asks of its analytical reference,
     #: named by its ``analytical`` parameter; None: the metric compares against no :class:`Reference`
     reference_quantity: ClassVar[str | None] = None
-    _reference: Any = _UNSET
+    _mpsph_reference: Any = _UNSET  # set by ComponentSpec.create (a name no plugin uses)
 
     @classmethod
     def reference_choice(cls, params: Params) -> str | dict[str, Any] | None:
@@ -291,16 +291,16 @@ class Metric(Component, ABC):
         metric maps its older keys onto a reference here."""
         return getattr(params, "analytical", None)
 
-    def reference(self) -> Reference | None:
+    def analytical_reference(self) -> Reference | None:
         """The :class:`Reference` instance :meth:`reference_choice` names, or None. A metric of a study
         gets it from the study's registry (``ComponentSpec.create``); one made directly builds it from
         the installed plugins on first use."""
-        if self._reference is _UNSET:
+        if self._mpsph_reference is _UNSET:
             from .registry import default_registry
             from .study import create_reference
 
-            self._reference = create_reference(type(self), self.params, default_registry())
-        return self._reference
+            self._mpsph_reference = create_reference(type(self), self.params, default_registry())
+        return self._mpsph_reference
 
     @abstractmethod
     def sample(self, state: State, scene: SceneData) -> dict[str, float]: ...

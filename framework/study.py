@@ -7,7 +7,10 @@ is collected into one :class:`~mpsph.errors.StudyError` listing (key path, messa
 the nearest valid name for any misspelt key or component name.
 
 A component spec is either a bare name (``kernel: mps``) or a mapping with ``name`` and the
-component's parameters inline (``pressure: {name: mps_ppe, relaxation: 0.2}``).
+component's parameters inline (``pressure: {name: mps_ppe, relaxation: 0.2}``). A metric names its
+analytical reference (a component of kind ``reference``) the same way, in its ``analytical`` key
+(``{name: velocity_profile, analytical: couette}``); the reference must give the quantity the metric
+compares (:attr:`mpsph.Metric.reference_quantity`).
 
 The second version of the schema adds ``scenes`` and ``fluids`` (several, by name), ``runs`` (which
 methods run on which scenes and fluids, with their own time keys, metrics, resolutions and reference
@@ -60,7 +63,7 @@ class ComponentSpec:
         :class:`~mpsph.components.Reference` its parameters name, from the same registry)."""
         component = registry.get(self.kind, self.name)(self.params)
         if isinstance(component, Metric):
-            component._reference = create_reference(type(component), self.params, registry)
+            component._mpsph_reference = create_reference(type(component), self.params, registry)
         return component
 
     def label(self) -> str:

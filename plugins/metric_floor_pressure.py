@@ -57,7 +57,7 @@ class FloorPressure(mpsph.Metric):
         p = np.asarray(series["floor_pressure"])
         speed = np.asarray(series["fluid_speed_max"])
         floor = np.zeros((1, case.scene.dim))  # y = 0
-        expected = float(np.asarray(self.reference().evaluate("p", case, floor)).reshape(-1)[0])
+        expected = float(np.ravel(self.analytical_reference().evaluate("p", case, floor))[0])
         late = t >= t[-1] - self.params.window - 1e-12
         return {"floor_pressure_expected": float(expected),
                 "floor_pressure_ratio": float(np.nanmean(p[late]) / expected),

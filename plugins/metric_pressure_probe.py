@@ -81,7 +81,7 @@ class PressureProbe(mpsph.Metric):
         return {"probe_pressure": float(p[0]) if near[0] else float("nan")}
 
     def _expected(self, t: np.ndarray, case) -> np.ndarray | None:
-        prm, reference = self.params, self.reference()
+        prm, reference = self.params, self.analytical_reference()
         if reference is not None:
             return np.broadcast_to(np.asarray(reference.evaluate("p", case, self._point(case.scene)[None, :], t),
                                               dtype=float), t.shape)
@@ -113,7 +113,7 @@ class PressureProbe(mpsph.Metric):
         return out
 
     def against_run(self, series, case, reference, reference_case):
-        if self.reference() is not None or self.params.reference is not None:
+        if self.analytical_reference() is not None or self.params.reference is not None:
             return {}
         t, p = np.asarray(series["t"]), np.asarray(series["probe_pressure"])
         tr, pr = np.asarray(reference["t"]), np.asarray(reference["probe_pressure"])

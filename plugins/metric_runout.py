@@ -29,7 +29,7 @@ def coussot_runout(width: float, height: float, yield_stress: float, density: fl
                             (np.zeros(2), np.array([width, height])),
                             lengths={"column_width": width, "column_height": height})
     case = mpsph.CaseInfo("", scene.l0, scene, density, 0.0, ".")
-    return Runout(yield_stress=yield_stress).reference().evaluate("runout", case)
+    return Runout(yield_stress=yield_stress).analytical_reference().evaluate("runout", case)
 
 
 class Runout(mpsph.Metric):
@@ -76,7 +76,7 @@ class Runout(mpsph.Metric):
             first_still = (moving[-1] + 1) if moving else 0
             if first_still <= settled[-1]:
                 out["stop_time"] = float(t[first_still])
-        exact = self.reference().evaluate("runout", case)  # None: no static deposit (no yield stress)
+        exact = self.analytical_reference().evaluate("runout", case)  # None: no static deposit (no yield stress)
         if exact is not None:
             out.update(runout_exact=float(exact), runout_error=(out["runout"] - exact) / exact)
         return out

@@ -19,16 +19,17 @@ stress tau_B, G = rho f) the exact shear rate is |du/dy| = (G s - tau_B)/mu_B, s
 distance from the centreline: linear in s, zero at the yield surface s = y0 = tau_B/G.
 ``plug_half_width`` is where the straight line fitted (least squares) to the simulated shear rate of
 the sheared zone meets zero. The shear rate is the one-sided difference of neighbouring rows, at
-their midpoint (exact for the piecewise-quadratic profile wherever both rows are sheared); the fit takes the midpoints whose rate is at least ``shear_fit`` of the largest one, so
-the midpoint that straddles the yield surface (at most l0/(2 (h - y0)) of the largest rate) and the
-plug are left out. On the exact profile sampled on the rows this gives y0 to round-off at any
-resolution. Threshold definitions do not: "the rows within x of the top speed" reaches
-sqrt(x) (h - y0) beyond the yield surface (0.7 l0 for x = 1%, h - y0 = 7 l0, and more as l0
-shrinks) and counts whole rows (up to l0/2 more); "|du/dy| below a fraction f of its maximum"
-reaches f (h - y0) beyond it. The latter is still reported, as ``plug_rigid_half_width``
-(f = ``plug_tolerance``, interpolated between midpoints), because it shows how far the simulated
-profile is actually flat: the MPS strain rate of the rows just inside the plug sees the sheared rows
-beside them, so the corner of the profile is rounded over about one row.
+their midpoint (exact for the piecewise-quadratic profile wherever both rows are sheared); the fit
+takes the midpoints whose rate is at least ``shear_fit`` of the largest one, so the midpoint that
+straddles the yield surface (at most l0/(2 (h - y0)) of the largest rate) and the plug are left out.
+On the exact profile sampled on the rows this gives y0 to round-off at any resolution. Threshold
+definitions do not: "the rows within x of the top speed" reaches sqrt(x) (h - y0) beyond the yield
+surface (0.7 l0 for x = 1%, h - y0 = 7 l0, and more as l0 shrinks) and counts whole rows (up to l0/2
+more); "|du/dy| below a fraction f of its maximum" reaches f (h - y0) beyond it. The latter is still
+reported, as ``plug_rigid_half_width`` (f = ``plug_tolerance``, interpolated between midpoints),
+because it shows how far the simulated profile is actually flat: the MPS strain rate of the rows
+just inside the plug sees the sheared rows beside them, so the corner of the profile is rounded over
+about one row.
 
 Couette stress. ``profile_shear_rate`` is the slope of the least-squares line through the rows at
 least ``wall_band`` rows from either wall; ``profile_stress`` is the mean viscosity of the fluid
@@ -108,11 +109,11 @@ class VelocityProfile(mpsph.Metric):
         """The reference's u_x (m/s) at the heights y (m) of the rows."""
         x = np.zeros((len(y), case.scene.dim))
         x[:, 1] = y
-        return np.asarray(self.reference().evaluate("u_x", case, x), dtype=float)
+        return np.asarray(self.analytical_reference().evaluate("u_x", case, x), dtype=float)
 
     def _quantity(self, name: str, case) -> float | None:
         """A number of the reference's for the whole case, None if it does not give one."""
-        ref = self.reference()
+        ref = self.analytical_reference()
         value = ref.evaluate(name, case) if name in ref.quantities else None
         return None if value is None else float(value)
 

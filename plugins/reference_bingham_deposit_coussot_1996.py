@@ -46,8 +46,10 @@ class BinghamDeposit(mpsph.Reference):
     class Params(mpsph.Params):
         yield_stress: float | None = mpsph.param(None, unit="Pa", gt=0, description="tau_B (default: the "
                                                  "rheology's yield_stress or bingham_yield_stress)")
-        width: str = mpsph.param("column_width", unit="1", description="the scene length giving the column width a (m)")
-        height: str = mpsph.param("column_height", unit="1", description="the scene length giving the column height H (m)")
+        width: str = mpsph.param("column_width", unit="1",
+                                 description="the scene length giving the column width a (m)")
+        height: str = mpsph.param("column_height", unit="1",
+                                  description="the scene length giving the column height H (m)")
 
     def yield_stress(self, case) -> float | None:
         """tau_B (Pa): the parameter, else the rheology's; None if neither has one."""

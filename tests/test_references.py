@@ -87,8 +87,8 @@ def test_couette_profile_rate_and_stress(registry):
     assert ref.evaluate("u_x", case, _points([0.0, 0.0025, 0.005])) == pytest.approx([0.0, 0.25, 0.5], abs=1e-15)
     assert ref.evaluate("shear_rate", case) == pytest.approx(100.0, rel=1e-12)
     assert ref.evaluate("shear_stress", case) == pytest.approx(0.07 * 100.0, rel=1e-12)
-    bingham = dataclasses.replace(case, rheology=Bingham(yield_stress=25.0, plastic_viscosity=0.07, regularisation="biviscosity",
-                                           yield_viscosity=1e4))
+    mud = Bingham(yield_stress=25.0, plastic_viscosity=0.07, regularisation="biviscosity", yield_viscosity=1e4)
+    bingham = dataclasses.replace(case, rheology=mud)
     assert ref.evaluate("shear_stress", bingham) == pytest.approx(25.0 + 0.07 * 100.0, rel=1e-12)
     with pytest.raises(ValueError, match="reference 'couette' gives u_x, shear_rate, shear_stress, not 'p'"):
         ref.evaluate("p", case)
@@ -126,7 +126,8 @@ def test_coussot_deposit_of_the_seed_case(registry):
     assert h[x < 0.43].min() == 0.1 and h[x > runout].max() == 0.0
     newtonian = dataclasses.replace(case, rheology=Newtonian(viscosity=1.0))
     assert ref.evaluate("runout", newtonian) is None  # no yield stress, no static deposit
-    assert _reference(registry, "bingham_deposit_coussot_1996", yield_stress=25.0).evaluate("runout", newtonian) == runout
+    given = _reference(registry, "bingham_deposit_coussot_1996", yield_stress=25.0)
+    assert given.evaluate("runout", newtonian) == runout
 
 
 # --- a third-party reference used by a built-in metric ----------------------------------------
@@ -188,8 +189,9 @@ def test_a_third_party_reference_drives_the_velocity_profile_metric():
                          "analytical": {"name": "herschel_bulkley_poiseuille", "K": 2.0, "n": 0.5}},
                    {"name": "velocity_profile"})
     metric, newtonian = (spec.create(reg) for spec in study.metrics)
-    assert metric.reference().name == "herschel_bulkley_poiseuille" and metric.reference().params.n == 0.5
-    assert newtonian.reference().name == "poiseuille"  # the default: the reference flow names
+    hb_used = metric.analytical_reference()
+    assert hb_used.name == "herschel_bulkley_poiseuille" and hb_used.params.n == 0.5
+    assert newtonian.analytical_reference().name == "poiseuille"  # the default: the reference flow names
     l0 = 0.0005
     rows = np.arange(l0 / 2, 2 * h, l0)
     exact = HerschelBulkleyPoiseuille(K=2.0, n=0.5).evaluate("u_x", case, _points(rows))
@@ -211,7 +213,7 @@ def test_old_keys_name_the_new_references(registry):
                    {"name": "pressure_probe", "position": [0.0, 0.001], "hydrostatic": "height"},
                    {"name": "pressure_probe", "position": [0.0, 0.001], "reference": "data/x.csv"},
                    {"name": "floor_pressure", "length": "gap"}, {"name": "runout", "yield_stress": 25.0})
-    refs = [spec.create(registry).reference() for spec in study.metrics]
+    refs = [spec.create(registry).analytical_reference() for spec in study.metrics]
     assert refs[0].name == "couette"
     assert refs[1].name == "hydrostatic" and refs[1].params.depth == "height"
     assert refs[2] is None  # a CSV reference
@@ -272,5 +274,16 @@ def test_any_analytical_value_is_valid_or_one_study_error(registry, metric, valu
     except StudyError as exc:
         assert str(exc).startswith("refs.yaml: metrics[0]") and all(msg for _, msg in exc.problems), str(exc)
     else:
-        reference = study.metrics[0].create(registry).reference()
+        reference = study.metrics[0].create(registry).analytical_reference()
         assert value is None or reference.name in (value if isinstance(value, str) else value["name"])
+
+
+def test_creating_a_metric_shadows_none_of_its_own_attributes(registry):
+    """ComponentSpec.create stores the reference under a name no metric uses: every method of every
+    installed metric class is still the class's on the created instance (front_position has its own
+    ``_reference``, surface_profile its own ``reference``)."""
+    for name, cls in registry.components("metric").items():
+        metric = ComponentSpec("metric", name, cls.Params()).create(registry)
+        for attr, value in vars(cls).items():
+            if callable(value) and not attr.startswith("__"):
+                assert getattr(type(metric), attr) is value and attr not in vars(metric), (name, attr)
