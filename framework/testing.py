@@ -14,8 +14,8 @@ that names the component, the property, the case and the size of the violation::
 Randomised properties run through hypothesis with the active settings profile: ``mpsph-ci``
 (15 examples, no shrinking: the default here) or ``mpsph-deep`` (300, shrunk to a minimal case), chosen with the environment variable
 ``MPSPH_HYPOTHESIS_PROFILE`` (importing the module loads no profile). The strategies
-(:func:`lattices`, :func:`clouds`, :func:`radii`, :func:`polynomials`, :func:`shear_rates`) are
-public too. Needs hypothesis (the extra ``test``).
+(:func:`lattices`, :func:`jittered_lattices`, :func:`clouds`, :func:`radii`, :func:`polynomials`,
+:func:`velocity_fields`, :func:`shear_rates`) are public too. Needs hypothesis (the extra ``test``).
 
 What the checks claim, and why the tolerances are what they are:
 
@@ -26,7 +26,8 @@ What the checks claim, and why the tolerances are what they are:
 - operator sets, at an interior particle of a square/cubic lattice with the set's own
   ``OperatorSet.lattice_tolerance`` (relative; 1e-9 for a set exact on the lattice such as MPS, the
   kernel's lattice quadrature error for SPH): the gradient of a constant is 0 and of a linear field
-  its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d. On lattices jittered by up to
+  its slope; the Laplacian of a constant is 0 and of |x|^2 is 2d; the divergence of a quadratic
+  velocity field is exact to sqrt(d) times the tolerance of its Jacobian. On lattices jittered by up to
   0.1 l0 per coordinate (:func:`check_jittered_gradient`): the gradient of a constant is 0 and the
   error of the gradient of a linear field stays within its first-order bound E_lat + eps C1, C1 the
   operator's own sensitivity to moving each particle (measured by finite differences; the reason
@@ -147,6 +148,34 @@ def polynomials(dim: int = 2, degree: int = 2) -> st.SearchStrategy[Callable[[np
     return st.builds(field, coefficients)
 
 
+def velocity_fields(dim: int = 2, degree: int = 2) -> st.SearchStrategy[tuple[Callable, Callable, Callable]]:
+    """Velocity fields u_b = c_b + A_ba x_a + x . Q_b x / 2 (m/s, degree <= ``degree``, coefficients in
+    [-5, 5]) with their exact Jacobian and divergence: (u, grad_u, div_u), u(x) of shape (n, dim),
+    grad_u(x) [n, a, b] = d u_b / d x_a and div_u(x) = tr A + sum_b (Q_b x)_b, of shape (n,)."""
+    size = dim + dim * dim * (degree >= 1) + dim * dim * dim * (degree >= 2)
+    coefficients = st.lists(st.floats(-5.0, 5.0), min_size=size, max_size=size)
+
+    def field(c: list[float]):
+        c = np.asarray(c)
+        const = c[:dim]
+        A = c[dim:dim + dim * dim].reshape(dim, dim) if degree >= 1 else np.zeros((dim, dim))  # A[b, a]
+        Q = c[dim + dim * dim:].reshape(dim, dim, dim) if degree >= 2 else np.zeros((dim, dim, dim))
+        Q = 0.5 * (Q + Q.transpose(0, 2, 1))  # Q[b] symmetric
+
+        def u(x):
+            return const + x @ A.T + 0.5 * np.einsum("na,bac,nc->nb", x, Q, x)
+
+        def grad_u(x):
+            return A.T[None, :, :] + np.einsum("bac,nc->nab", Q, x)
+
+        def div_u(x):
+            return np.einsum("naa->n", grad_u(x))
+
+        return u, grad_u, div_u
+
+    return st.builds(field, coefficients)
+
+
 def shear_rates() -> st.SearchStrategy[float]:
     """Shear-rate magnitudes (1/s): 0, tiny, ordinary and huge."""
     return st.one_of(st.just(0.0), st.floats(1e-12, 1e-6), st.floats(1e-6, 1e3), st.floats(1e3, 1e9))
@@ -249,13 +278,30 @@ def check_lattice_consistency(operators: OperatorSet, kernel: Kernel, dim: int =
         err = abs(lap - 2 * dim) / (2 * dim)
         _require(err <= tol, operators, "Laplacian of |x|^2 is 2d", case, err, tol)
 
+        @given(velocity_fields(dim, 2))
+        def divergence(field):
+            # at the centre of a symmetric lattice the quadratic part of u_j - u_i is even in r_ij and
+            # drops out of the difference forms; the linear part is read through the gradient's own
+            # matrix M (the slope check above), so |div - exact| <= ||M - I||_F ||J||_F <= sqrt(d) tol ||J||_F
+            u, grad_u, div_u = field
+            jac = grad_u(x[i:i + 1])[0]
+            scale = np.linalg.norm(jac)
+            assume(scale > 1e-3)  # 1/s: a relative error needs a Jacobian (coefficients are up to 5)
+            err = abs(ops.divergence(pairs, u(x))[i] - div_u(x[i:i + 1])[0]) / scale
+            allowed = np.sqrt(dim) * tol + 1e-9
+            _require(err <= allowed, operators, "divergence of a quadratic velocity field is exact to the lattice "
+                     "tolerance", case, err, allowed)
+
+        _run(divergence)
+
 
 def jittered_lattices(dim: int = 2, max_jitter: float = 0.1) -> st.SearchStrategy[tuple[int, float, bool]]:
     """Jitters of a lattice: (seed, eps, corners). Every point moves by eps l0 times a displacement
     uniform in [-1, 1]^dim (``corners`` False) or at a random corner of that box (True: where the
     worst cases of a first-order bound lie); eps log-uniform in [1e-4, ``max_jitter``] (a jump in the
-    positions stands out against a first-order bound at small eps), or 0. See :func:`jitter`."""
-    eps = st.one_of(st.just(0.0), st.floats(-4.0, float(np.log10(max_jitter))).map(lambda u: 10.0**u))
+    positions stands out against a first-order bound at small eps; eps = 0 is the lattice, checked on
+    its own). See :func:`jitter`."""
+    eps = st.floats(-4.0, float(np.log10(max_jitter))).map(lambda u: 10.0**u)
     return st.tuples(st.integers(0, 2**32 - 1), eps, st.booleans())
 
 
@@ -506,4 +552,4 @@ def check_rheology(rheology: Rheology, *, shear_thinning: bool = False, bounds: 
 
 __all__ = ["PropertyViolation", "check_jittered_gradient", "check_kernel", "check_lattice_consistency",
            "check_operator_set", "check_rheology", "clouds", "jitter", "jitter_sensitivity", "jittered_lattices",
-           "lattice", "lattices", "make_pairs", "polynomials", "radii", "shear_rates"]
+           "lattice", "lattices", "make_pairs", "polynomials", "radii", "shear_rates", "velocity_fields"]

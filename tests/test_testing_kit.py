@@ -132,12 +132,14 @@ class FlippedGradient(MPSOperators):
 
 
 class OrderDependent(SPHOperators):
-    """SPH whose divergence depends on the particle numbering (adds a term in the index)."""
+    """SPH whose divergence depends on the particle numbering: a term in the index times the number
+    density's departure from its lattice value (zero inside a lattice, so only the clouds see it)."""
 
     name = "order_dependent"
 
     def divergence(self, pairs, u):
-        return super().divergence(pairs, u) + 1e-3 * np.arange(pairs.n_particles)
+        n, n0 = self.number_density(pairs), self.reference_density(pairs.re)
+        return super().divergence(pairs, u) + 1e-3 * np.arange(pairs.n_particles) * (n / n0 - 1.0)
 
 
 class LeakyMomentum(SPHOperators):
@@ -200,13 +202,15 @@ def test_a_false_claim_of_momentum_conservation_is_caught():
 
 def test_a_weight_that_jumps_at_the_support_is_caught_on_jittered_lattices():
     """re/r is exact on the lattice (n0 is its own lattice sum) but jumps by re/re = 1 as a neighbour
-    crosses re: at re = 3.001 l0 the lattice points at 3 l0 leave the support once they move 0.0005 l0,
-    and the gradient jumps by about d/n0 = 0.04, beyond eps C1 for every jitter up to 0.016 l0 (half of the
-    log-uniform jitters the kit draws)."""
-    check_lattice_consistency(MPSOperators(), NonVanishingWeight(), radii_=(3.001,))
+    crosses re: at re = 2.2365 l0 the eight lattice points at sqrt(5) l0 leave the support once they move
+    0.0004 l0 outward, and the gradient jumps by d/n0 = 0.07, beyond eps C1 for every jitter up to about
+    0.025 l0 (more than half of the log-uniform jitters the kit draws). The linearisation's worst case
+    at 0.1 l0 already fails, deterministically: its pattern moves those points out of the support, and
+    their jumps add to the first-order change (0.321 against the bound 0.292)."""
+    check_lattice_consistency(MPSOperators(), NonVanishingWeight(), radii_=(2.2365,))
     with pytest.raises(PropertyViolation, match=r"'mps' violates 'gradient of a linear field within its "
-                                                r"first-order jitter bound.*lattice jittered by eps.*kernel 'non_vanishing'"):
-        check_jittered_gradient(MPSOperators(), NonVanishingWeight(), radii_=(3.001,))
+                                                r"first-order jitter bound.*re = 2.2365 l0, 2D, kernel 'non_vanishing'"):
+        check_jittered_gradient(MPSOperators(), NonVanishingWeight(), radii_=(2.2365,))
 
 
 def test_a_false_sensitivity_claim_is_caught():
