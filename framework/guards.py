@@ -44,6 +44,21 @@ The guards, in the order they are checked (thresholds in :class:`GuardSettings`,
   excites differs by its own amplitude. The noise a shear-thinning fluid turns into past the
   explicit viscous limit (REFERENCE.md section 7: 2.5e-3 to 0.06 m/s against 6e-5 m/s when stable)
   does not blow up, so the non-finite guard alone would miss it.
+- **velocity oscillating every step**: u_i - <u>_i of an interior fluid particle changes sign on
+  ``oscillation_steps`` consecutive steps, above ``oscillation_floor`` sqrt(g l0) each time. A
+  period of two steps is the time step's Nyquist frequency, which no flow resolves: it is the mode
+  an explicit step past its limit amplifies (factor 1 - 2 dt/dt_lim < -1 per step). A shear-thinning
+  fluid saturates it instead of blowing up: the oscillating particles shear, their viscosity falls
+  until their own factor is -1, and they ring on at a small amplitude that the noise guard cannot
+  tell from a flow's own deviation near walls and the surface. Measured (tests/test_guards.py and
+  the runs named there): explicit classic MPS at l0 = 5 mm, mu_0 = 1e4 mu_B, dt = 2.3 dt_lim: 48 of
+  800 particles flip sign on 20 or more consecutive steps (the longest 99 of 100) at about 1e-3 m/s;
+  every stable explicit run looked at (the still tanks, Poiseuille, Martin & Moyce, the dam breaks
+  of the stability map at 1e3 and 1e4 mu_B up to 0.98 dt_lim, the flagship's SPH-kernel MPS and
+  ISPH to 0.6 s) flips at most 7 steps in a row. Checked with an explicit viscous step only: an
+  implicit step is stable at any dt, and the small period-2 ringing its lagged viscosity can show
+  (the stiff Papanastasiou plug of tests/test_poiseuille.py at dt = T/200: 2.9e-4 m/s, 0.4% of the
+  plug speed, at one particle for 20 steps) is not the instability this guard is for.
 
 The largest value each guard measured over the run goes into the summary (``guard_*_max``).
 """
@@ -94,6 +109,13 @@ class GuardSettings(Params):
         0.5, unit="1", ge=0.0, description="r.m.s. velocity (as a multiple of sqrt(g l0), or of the fastest wall's "
         "speed if larger) below which kinetic energy does not count: the MPS hydrostatic tank at l0 = 5 mm, dt = 1e-4 s, "
         "a fluid that should be at rest, passes 0.2 sqrt(g l0) from its pressure noise by 0.47 s")
+    oscillation_steps: int = param(
+        20, unit="1", ge=2, description="consecutive steps on which an interior particle's velocity deviation from its "
+        "neighbours' mean changes sign before the case stops (a period of two steps; stable runs flip at most 4 "
+        "steps in a row, an explicit step past its limit on every step)")
+    oscillation_floor: float = param(
+        1e-4, unit="1", ge=0.0, description="deviation (as a multiple of sqrt(g l0), or of the fastest wall's speed if "
+        "larger) below which a sign change does not count (round-off)")
     noise_start: int = param(
         0, unit="1", ge=0, description="steps before the noise guard starts (the floor already covers the start-up "
         "of a fluid released at rest)")
@@ -113,6 +135,10 @@ class Guards:
         scale = max(np.sqrt(g * scene.l0), wall_speed)  # m/s
         self.u_floor = self.settings.noise_floor * scale
         self.u_energy = self.settings.energy_floor * scale
+        self.u_oscillation = self.settings.oscillation_floor * scale
+        self._deviation_before: np.ndarray | None = None  # u_i - <u>_i of the last step, NaN off the interior
+        self._flips = np.zeros(st.n, dtype=np.int64)  # consecutive sign changes of it per particle
+        self._oscillation = "viscous" in sim.stages and sim.method.viscous_step == "explicit"
         self.e0 = self._kinetic()
         self.e_walls = 0.5 * self.mass * self.n_fluid * wall_speed ** 2
         self.work = 0.0  # J (per m in 2D): work of gravity on the fluid so far
@@ -272,6 +298,11 @@ class Guards:
 
     def noise(self) -> tuple[float, float, np.ndarray, np.ndarray]:
         """(r.m.s. of u_i - <u>_i, r.m.s. of <u>_i, the interior particles, |u_i - <u>_i| there), m/s."""
+        rms, smooth, idx, vectors = self._deviation()
+        return rms, smooth, idx, np.linalg.norm(vectors, axis=1)
+
+    def _deviation(self) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """As :meth:`noise`, with the vectors u_i - <u>_i (m/s) of the interior particles."""
         sim = self.sim
         st = sim.state
         pairs = sim.ctx.pairs("operators")
@@ -285,16 +316,44 @@ class Guards:
         if ratio is not None:
             interior &= ratio >= 0.9
         idx = np.flatnonzero(interior)
-        dev = np.linalg.norm(st.u[idx] - mean[idx], axis=1)
+        vectors = st.u[idx] - mean[idx]
         if idx.size == 0:
-            return 0.0, 0.0, idx, dev
+            return 0.0, 0.0, idx, vectors
         smooth = float(np.sqrt(np.mean(np.einsum("na,na->n", mean[idx], mean[idx]))))
-        return float(np.sqrt(np.mean(dev ** 2))), smooth, idx, dev
+        return float(np.sqrt(np.einsum("na,na->", vectors, vectors) / idx.size)), smooth, idx, vectors
+
+    def _oscillation_check(self, idx: np.ndarray, vectors: np.ndarray) -> None:
+        if not self._oscillation:
+            return
+        n, dim = self.sim.state.n, self.sim.state.dim
+        now = np.full((n, dim), np.nan)
+        now[idx] = vectors
+        before, self._deviation_before = self._deviation_before, now
+        if before is None:
+            return
+        floor = self.u_oscillation
+        with np.errstate(invalid="ignore"):  # NaN rows (not interior on one of the steps) compare False
+            flipped = ((np.einsum("na,na->n", now, before) < 0.0)
+                       & (np.linalg.norm(now, axis=1) > floor) & (np.linalg.norm(before, axis=1) > floor))
+        self._flips = np.where(flipped, self._flips + 1, 0)
+        longest = int(self._flips.max(initial=0))
+        self._note("oscillation_steps", longest)
+        if longest >= self.settings.oscillation_steps:
+            at = np.flatnonzero(self._flips >= self.settings.oscillation_steps)
+            at = at[np.argsort(-self._flips[at])]
+            amplitude = float(np.max(np.linalg.norm(now[at], axis=1)))
+            self._stop("velocity oscillating every step", at,
+                       f"u_i - <u>_i changed sign on {longest} consecutive steps (limit "
+                       f"{self.settings.oscillation_steps}) at {at.size} particle(s), up to {amplitude:.3g} m/s "
+                       f"(floor {floor:.3g} m/s): a mode of period 2 dt, which an explicit step past its limit "
+                       f"excites", oscillation_steps=longest, amplitude=amplitude)
 
     def _noise_check(self) -> None:
+        rms, smooth, idx, vectors = self._deviation()
+        self._oscillation_check(idx, vectors)
         if self.sim.state.step < self.settings.noise_start:
             return
-        rms, smooth, idx, dev = self.noise()
+        dev = np.linalg.norm(vectors, axis=1)
         allowed = self.settings.noise_ratio * smooth + self.u_floor
         self._note("noise", rms)
         self._note("noise_ratio", rms / max(smooth, self.u_floor, 1e-300))

@@ -92,6 +92,25 @@ def test_explicit_mps_at_5mm_and_1e4_mu_b_is_refused_and_the_implicit_step_runs_
     assert rows["mps_implicit"]["guard_noise_max"] < 0.2 * np.sqrt(9.81 * 0.005)
 
 
+def test_told_to_go_on_past_the_limit_the_ringing_explicit_step_is_caught_by_the_oscillation_guard(registry, tmp_path):
+    """Explicit MPS at 5 mm, 1e4 mu_B, dt = 1e-4 s = 2.3 dt_lim, with ``on_limit: continue``: the Cross
+    fluid does not blow up (the ringing particles shear-thin to their own limit) but rings at a period of
+    two steps; the oscillation guard stops it at step 20 plus the start-up. The implicit step runs on (the
+    guard watches explicit viscous steps only)."""
+    study = row_study(registry, 0, methods=["mps_explicit", "mps_implicit"], resolutions=[0.005],
+                      time={"end": 0.01, "samples": 0.005, "snapshots": [0.01], "on_limit": "continue"},
+                      sweep={"fluids.cross.rheology.plateau_ratio": [1e4]})
+    rows = rows_by_method(run_study(study, tmp_path, quiet=True))
+    explicit, implicit = rows["mps_explicit"], rows["mps_implicit"]
+    d = explicit["diagnosis"]
+    assert explicit["status"] == "failed" and d["guard"] == "velocity oscillating every step", d
+    assert 20 <= d["step"] <= 40 and d["oscillation_steps"] >= 20
+    assert d["amplitude"] < 0.01  # m/s: small and finite, what a non-finite or noise guard would miss
+    # the limit with the current largest viscosity: above the one at mu_0 = 700 Pa s, still below dt
+    assert MPS_LIMIT * 0.005**2 / (700.0 / 1200.0) * 0.99 < d["limits"]["viscous"] < 1e-4
+    assert implicit["status"] == "finished"
+
+
 @pytest.mark.slow
 def test_adaptive_explicit_mps_follows_the_limit_at_5mm_and_1e4_mu_b_like_the_implicit_step(registry, tmp_path):
     study = row_study(registry, 0, methods=["mps_explicit", "mps_implicit"], resolutions=[0.005],
