@@ -58,7 +58,12 @@ The guards, in the order they are checked (thresholds in :class:`GuardSettings`,
   ISPH to 0.6 s) flips at most 7 steps in a row. Checked with an explicit viscous step only: an
   implicit step is stable at any dt, and the small period-2 ringing its lagged viscosity can show
   (the stiff Papanastasiou plug of tests/test_poiseuille.py at dt = T/200: 2.9e-4 m/s, 0.4% of the
-  plug speed, at one particle for 20 steps) is not the instability this guard is for.
+  plug speed, at one particle for 20 steps) is not the instability this guard is for. And only while
+  dt > dt_lim/2, the viscous limit at the present largest viscosity: below it the explicit step's
+  fastest mode keeps its sign (1 - 2 dt/dt_lim > 0) and cannot ring. A pressure projection can ring
+  too, at one particle and small amplitude, far below the viscous limit (classic MPS in Martin &
+  Moyce at a/l0 = 60: 3.3e-4 m/s for 20 steps at step 894, water at 1e-6 of its viscous limit);
+  that is not a viscous instability, and a run with it is sound.
 
 The largest value each guard measured over the run goes into the summary (``guard_*_max``).
 """
@@ -70,6 +75,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import SimulationError
+from .pairwise import apply_pairwise, nearest_among, row_sums
 from .params import Params, param
 from .state import FLUID
 
@@ -153,6 +159,8 @@ class Guards:
             length = np.linalg.norm(normal, axis=1)
             keep = length > 1e-9 * scene.l0  # a particle on the surface has no normal of its own
             self._walls = np.flatnonzero(ok)[keep], normal[keep] / length[keep, None]
+            self._wall_slot = np.full(st.n, -1, dtype=np.int64)  # particle -> its row in self._walls
+            self._wall_slot[self._walls[0]] = np.arange(self._walls[0].size)
             self._tree = None if sim.moving_walls else cKDTree(st.x[self._walls[0]])
 
     # ------------------------------------------------------------------ measures
@@ -221,13 +229,19 @@ class Guards:
         sim, l0 = self.sim, self.sim.scene.l0
         st = sim.state
         index, normal = self._walls
-        tree = self._tree if self._tree is not None else cKDTree(st.x[index])
         fluid = np.flatnonzero(self.fluid)
-        dist, nearest = tree.query(st.x[fluid], distance_upper_bound=1.5 * l0)
-        near = np.isfinite(dist)
+        pairs = sim.ctx.pairs("operators")  # the density check's pairs at these positions
+        if pairs.re >= 1.5 * l0:  # the nearest solid particle within 1.5 l0 is among the pairs
+            found = nearest_among(pairs.indptr, pairs.indices, pairs.r, fluid, self._wall_slot >= 0, 1.5 * l0)
+            near = found >= 0
+            j = self._wall_slot[found[near]]
+        else:
+            tree = self._tree if self._tree is not None else cKDTree(st.x[index])
+            dist, nearest = tree.query(st.x[fluid], distance_upper_bound=1.5 * l0)
+            near = np.isfinite(dist)
+            j = nearest[near]
         if not np.any(near):
             return
-        j = nearest[near]
         depth = np.einsum("na,na->n", sim.surface[index[j]] - st.x[fluid[near]], normal[j]) / l0
         self._note("wall_penetration", float(depth.max()))  # about -0.5 for a particle in contact
         # inside the lattice cell of that solid particle (Chebyshev distance <= l0/2): a particle beside the end of
@@ -236,6 +250,7 @@ class Guards:
         through = (depth > self.settings.wall_penetration) & inside
         if np.any(through):  # and the solid goes on beside it: not past the open end of a floor or a wall's edge
             cand = np.flatnonzero(through)
+            tree = self._tree if self._tree is not None else cKDTree(st.x[index])
             through[cand] = [self._flanked(tree, st.x[index[j[k]]], normal[j[k]], l0) for k in cand]
         if np.any(through):
             order = np.argsort(-depth[through])
@@ -306,24 +321,29 @@ class Guards:
         sim = self.sim
         st = sim.state
         pairs = sim.ctx.pairs("operators")
-        rows = pairs.rows()
-        w = pairs.w
-        total = np.bincount(rows, weights=w, minlength=st.n)
-        mean = np.stack([np.bincount(rows, weights=w * st.u[pairs.indices, a], minlength=st.n)
-                         for a in range(st.dim)], axis=1) / np.maximum(total, 1e-300)[:, None]
+        total = row_sums(pairs.indptr, pairs.w, 0.0)
+        # u_i - <u>_i = -sum_j w_ij (u_j - u_i) / sum_j w_ij over every neighbour (walls at their velocity)
+        spread = apply_pairwise(pairs.indptr, pairs.indices, st.kind, pairs.w, st.u)  # FLUID rows
         ratio = getattr(self, "_ratio", None)
         interior = self.fluid & ~st.surface & (total > 0)
         if ratio is not None:
             interior &= ratio >= 0.9
         idx = np.flatnonzero(interior)
-        vectors = st.u[idx] - mean[idx]
+        vectors = -spread[idx] / total[idx, None]
         if idx.size == 0:
             return 0.0, 0.0, idx, vectors
-        smooth = float(np.sqrt(np.mean(np.einsum("na,na->n", mean[idx], mean[idx]))))
+        mean = st.u[idx] - vectors
+        smooth = float(np.sqrt(np.mean(np.einsum("na,na->n", mean, mean))))
         return float(np.sqrt(np.einsum("na,na->", vectors, vectors) / idx.size)), smooth, idx, vectors
 
     def _oscillation_check(self, idx: np.ndarray, vectors: np.ndarray) -> None:
         if not self._oscillation:
+            return
+        if self.sim.ctx.dt <= 0.5 * self.sim.limits().get("viscous", np.inf):
+            # the explicit viscous step's fastest mode, 1 - 2 dt/dt_lim, keeps its sign: it cannot ring
+            self._flips[:] = 0
+            self._deviation_before = None
+            self._note("oscillation_steps", 0)
             return
         n, dim = self.sim.state.n, self.sim.state.dim
         now = np.full((n, dim), np.nan)

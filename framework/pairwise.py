@@ -135,3 +135,18 @@ def row_sums(indptr, w, start):
             s += w[k]
         out[i] = s
     return out
+
+
+@nb.njit(cache=True)
+def nearest_among(indptr, indices, r, rows, among, r_max):
+    """Per row i of ``rows``: the neighbour j with ``among[j]`` nearest to i within r_max (m), -1 if none."""
+    out = np.full(rows.shape[0], -1, dtype=np.int64)
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        best = r_max
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if among[j] and r[p] < best:
+                best = r[p]
+                out[k] = j
+    return out

@@ -46,7 +46,7 @@ def test_no_guard_fires_on_the_still_tank_and_the_measures_are_far_from_the_limi
     assert g["guard_wall_penetration_max"] < 0.0  # every particle in front of the walls
     assert g["guard_energy_ratio_max"] < 1.0 < s.energy_factor
     assert g["guard_noise_max"] < 0.2 * np.sqrt(9.81 * L0)  # below the floor with a margin
-    assert g["guard_oscillation_steps_max"] <= 7 < s.oscillation_steps  # at most 7 in every stable run (guards.py)
+    assert g["guard_oscillation_steps_max"] == 0  # water far below its viscous limit: the guard waits
 
 
 def test_non_finite_values_stop_the_case_naming_the_particle(registry):

@@ -111,6 +111,18 @@ def test_told_to_go_on_past_the_limit_the_ringing_explicit_step_is_caught_by_the
     assert implicit["status"] == "finished"
 
 
+def test_near_its_limit_the_explicit_step_is_stable_and_does_not_ring(registry, tmp_path):
+    """At l0 = 0.01 m and 1e4 mu_B, dt = 1e-4 s is 0.58, 0.77 and 0.98 of the three explicit limits, where
+    the fastest viscous mode changes sign every step but decays: the oscillation guard watches (dt above
+    half the limit) and no particle rings for more than a few steps (guards.py: at most 7 in every stable run)."""
+    study = row_study(registry, 0, methods=["mps_explicit", "xc_explicit", "isph_explicit"], resolutions=[0.01],
+                      time={"end": 0.02, "samples": 0.02, "snapshots": [0.02]},
+                      sweep={"fluids.cross.rheology.plateau_ratio": [1e4]})
+    for label, row in rows_by_method(run_study(study, tmp_path, quiet=True)).items():
+        assert row["status"] == "finished", (label, row["diagnosis"])
+        assert row["dt_limit_viscous_min"] > 1e-4 and row["guard_oscillation_steps_max"] <= 7, label
+
+
 @pytest.mark.slow
 def test_adaptive_explicit_mps_follows_the_limit_at_5mm_and_1e4_mu_b_like_the_implicit_step(registry, tmp_path):
     study = row_study(registry, 0, methods=["mps_explicit", "mps_implicit"], resolutions=[0.005],
