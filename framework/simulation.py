@@ -268,6 +268,22 @@ class Simulation:
         x[:, axes] = lo[axes] + np.mod(x[:, axes] - lo[axes], period[axes])
         self.ctx.moved()
 
+    def advance(self, t_event: float) -> Any:
+        """One step of the run towards ``t_event`` (s, not past it): the time step (:meth:`time_step`), the
+        step, the largest acceleration (for the limits) and the guards; returns the step's SolveInfo."""
+        st = self.state
+        dt = self.time_step()
+        if st.t + dt >= t_event - 1e-9 * dt:
+            dt = t_event - st.t
+        info = self.step(dt)
+        fluid = st.kind == FLUID  # u^n is the step's own copy in ctx.previous
+        accel = np.linalg.norm(st.u[fluid] - self.ctx.previous[1][fluid], axis=1) / dt
+        self._accel_max = float(np.max(accel, initial=0.0))
+        with self.timer("guards"):
+            self.guards.accumulate()
+            self._check(info)
+        return info
+
     def _check(self, info: Any = None) -> None:
         """The guards (:mod:`mpsph.guards`) on the state after a step; ``info`` the step's pressure-solve report."""
         self.guards.check(info)
@@ -367,18 +383,10 @@ class Simulation:
                 if t_event <= 0.0:
                     continue
                 while st.t < t_event - 1e-12:
-                    dt = self.time_step()
-                    if st.t + dt >= t_event - 1e-9 * dt:
-                        dt = t_event - st.t
-                    info = self.step(dt)
-                    fluid = st.kind == FLUID  # u^n is the step's own copy in ctx.previous
-                    accel = np.linalg.norm(st.u[fluid] - self.ctx.previous[1][fluid], axis=1) / dt
-                    self._accel_max = float(np.max(accel, initial=0.0))
+                    info = self.advance(t_event)
                     iters += info.iterations
                     solves += 1
                     unconverged += 0 if info.converged else 1
-                    self.guards.accumulate()
-                    self._check(info)
                     good = st.copy()
                     if progress is not None:
                         progress(st.t, self.end, st.step)

@@ -39,7 +39,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 STUDY = HERE.parent / "xiang_chen_2012.yaml"
 ORDER = ("neighbours", "kernel", "wall_velocity", "strain_rate", "viscous", "viscous_assembly", "viscous_solve",
-         "predict", "free_surface", "pressure", "pressure_assembly", "pressure_solve", "output", "other", "total")
+         "predict", "free_surface", "pressure", "pressure_assembly", "pressure_solve", "guards", "output", "other",
+         "total")
 
 STARTUP = """
 import time, sys
@@ -106,8 +107,8 @@ def measure(study, registry, method: str, spacing: float, warmup: int, steps: in
         sim.timer.totals.clear()
         iterations = 0
         t0 = time.perf_counter()
-        for _ in range(steps):
-            iterations += sim.step(dt).iterations
+        for _ in range(steps):  # as Simulation.run steps: the time-step limits, the step and the guards
+            iterations += sim.advance(sim.state.t + 10 * dt).iterations
         total = time.perf_counter() - t0
         per = {k: 1e6 * v / (steps * n) for k, v in sim.timer.totals.items()}
         per["other"] = 1e6 * total / (steps * n) - sum(per.values())
