@@ -117,7 +117,7 @@ class GuardSettings(Params):
         "a fluid that should be at rest, passes 0.2 sqrt(g l0) from its pressure noise by 0.47 s")
     oscillation_steps: int = param(
         20, unit="1", ge=2, description="consecutive steps on which an interior particle's velocity deviation from its "
-        "neighbours' mean changes sign before the case stops (a period of two steps; stable runs flip at most 4 "
+        "neighbours' mean changes sign before the case stops (a period of two steps; stable runs flip at most 7 "
         "steps in a row, an explicit step past its limit on every step)")
     oscillation_floor: float = param(
         1e-4, unit="1", ge=0.0, description="deviation (as a multiple of sqrt(g l0), or of the fastest wall's speed if "
@@ -312,12 +312,7 @@ class Guards:
                        f"+ floor {floor:.3g} J (per m in 2D)", kinetic_energy=ke, energy_in=budget)
 
     def noise(self) -> tuple[float, float, np.ndarray, np.ndarray]:
-        """(r.m.s. of u_i - <u>_i, r.m.s. of <u>_i, the interior particles, |u_i - <u>_i| there), m/s."""
-        rms, smooth, idx, vectors = self._deviation()
-        return rms, smooth, idx, np.linalg.norm(vectors, axis=1)
-
-    def _deviation(self) -> tuple[float, float, np.ndarray, np.ndarray]:
-        """As :meth:`noise`, with the vectors u_i - <u>_i (m/s) of the interior particles."""
+        """(r.m.s. of u_i - <u>_i, r.m.s. of <u>_i, the interior particles, u_i - <u>_i there), m/s."""
         sim = self.sim
         st = sim.state
         pairs = sim.ctx.pairs("operators")
@@ -369,7 +364,7 @@ class Guards:
                        f"excites", oscillation_steps=longest, amplitude=amplitude)
 
     def _noise_check(self) -> None:
-        rms, smooth, idx, vectors = self._deviation()
+        rms, smooth, idx, vectors = self.noise()
         self._oscillation_check(idx, vectors)
         if self.sim.state.step < self.settings.noise_start:
             return

@@ -318,6 +318,16 @@ def _linear_gradient_error(operators: OperatorSet, kernel: Kernel, x: np.ndarray
     return g[i].T - np.eye(x.shape[1])
 
 
+def _disc(k: float, dim: int, l0: float) -> tuple[np.ndarray, int]:
+    """The lattice points (m) within 2 re + 2 l0 of the origin (re = k l0) and the index of the one there:
+    the gradient at the centre reads the points within re of it, and a volume (an SPH density) those
+    within re of them."""
+    reach = int(np.ceil(2 * k)) + 2
+    x = lattice(2 * reach + 1, dim, l0) - reach * l0
+    x = x[np.linalg.norm(x, axis=1) <= reach * l0 + 1e-9 * l0]
+    return x, int(np.argmin(np.linalg.norm(x, axis=1)))
+
+
 @_serial
 def jitter_sensitivity(operators: OperatorSet, kernel: Kernel, k: float, dim: int = 2, l0: float = 0.01
                        ) -> tuple[float, float, np.ndarray]:
@@ -325,13 +335,9 @@ def jitter_sensitivity(operators: OperatorSet, kernel: Kernel, k: float, dim: in
     E_lat = ||G - I||_2 on the lattice, D[j, c] = dE/dx_jc l0 (a forward difference of the operator
     itself at step 1e-7 l0: a relative error of order 1e-7 in C1, from truncation and round-off) and C1 = sum_jc ||D[j, c]||_2, the
     first-order worst case: ||E(x + delta)||_2 <= E_lat + eps C1 + O(eps^2) for |delta_jc| <= eps l0.
-    The lattice is the disc of points within 2 re + 2 l0 of i: the gradient at i reads the points
-    within re of i, and a volume (an SPH density) those within re of them."""
+    The lattice is the disc of points within 2 re + 2 l0 of i (:func:`_disc`)."""
     re = k * l0
-    reach = int(np.ceil(2 * k)) + 2
-    x = lattice(2 * reach + 1, dim, l0) - reach * l0
-    x = x[np.linalg.norm(x, axis=1) <= reach * l0 + 1e-9 * l0]
-    i = int(np.argmin(np.linalg.norm(x, axis=1)))
+    x, i = _disc(k, dim, l0)
     ops = _prepared(operators, kernel, l0, dim)
     base = _linear_gradient_error(ops, kernel, x, re, i)
     h = 1e-7 * l0
@@ -378,10 +384,7 @@ def check_jittered_gradient(operators: OperatorSet, kernel: Kernel, dim: int = 2
             _require(C1 <= sensitivity, operators, "first-order jitter sensitivity C1 within its claim",
                      f"an interior particle of a lattice, re = {k:g} l0, {dim}D", C1, sensitivity)
             C1 = sensitivity
-        reach = int(np.ceil(2 * k)) + 2
-        x0 = lattice(2 * reach + 1, dim, l0) - reach * l0
-        x0 = x0[np.linalg.norm(x0, axis=1) <= reach * l0 + 1e-9 * l0]
-        i = int(np.argmin(np.linalg.norm(x0, axis=1)))
+        x0, i = _disc(k, dim, l0)
         ops = _prepared(operators, kernel, l0, dim)
 
         def one(x, eps, case):
