@@ -16,7 +16,9 @@ from conftest import load
 from mpsph.runner import run_study
 
 
-@pytest.mark.parametrize("dt", [5e-4, 1e-4])
+# dt = 1e-4 s is 10,000 steps a method (the slowest test of the default run: 250 to 270 s on a loaded
+# machine): it runs with the slow validations; the default run keeps dt = 5e-4 s
+@pytest.mark.parametrize("dt", [5e-4, pytest.param(1e-4, marks=pytest.mark.slow)])
 def test_floor_pressure_is_rho_g_h(registry, tmp_path, dt):
     study = load("hydrostatic_tank.yaml", registry, dt=dt, snapshots=(0.0, 1.0))
     result = run_study(study, tmp_path, quiet=True)
