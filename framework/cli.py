@@ -165,6 +165,16 @@ def _module_file(module: str) -> str | None:
     return getattr(mod, "__file__", None)
 
 
+def _quantities(cls) -> dict:
+    """What a reference gives (``quantities``) and what a metric asks of its analytical reference."""
+    out = {}
+    if getattr(cls, "quantities", ()):
+        out["gives"] = tuple(cls.quantities)
+    if getattr(cls, "reference_quantity", None):
+        out["needs"] = cls.reference_quantity
+    return out
+
+
 def _cmd_plugins(args: argparse.Namespace) -> int:
     from .components import KINDS
 
@@ -176,6 +186,7 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
                "blocked": list(reg.blocked),
                "components": {kind: {name: {"plugin": reg.origin(kind, name),
                                             "doc": (reg.get(kind, name).__doc__ or "").strip().splitlines()[0],
+                                            **_quantities(reg.get(kind, name)),
                                             "parameters": [vars(p) for p in reg.parameters(kind, name)]}
                                      for name in reg.names(kind)} for kind in KINDS}}
         print(json.dumps(out, indent=2, default=str))
@@ -190,6 +201,8 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
         for name in reg.names(kind):
             cls = reg.get(kind, name)
             print(f"  {name}  ({reg.origin(kind, name)}): {(cls.__doc__ or '').strip().splitlines()[0]}")
+            for what, value in _quantities(cls).items():
+                print(f"      {what}: {', '.join(value) if isinstance(value, tuple) else value}")
             for prm in reg.parameters(kind, name):
                 print(f"      {prm.name} [{prm.unit}] = {prm.default!r}  ({prm.type}) {prm.description}")
     return EXIT_OK

@@ -68,6 +68,19 @@ def test_plugins_lists_parameters_with_units(capsys):
     assert builtin["wendland_c2"] is False  # docs/examples/mpsph_example, installed by the test command
 
 
+def test_plugins_say_what_references_give_and_metrics_need(capsys):
+    """A study author pairs a metric with a reference by quantity: both sides are listed."""
+    assert main(["plugins", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["components"]
+    assert out["reference"]["poiseuille"]["gives"] == ["u_x", "plug_half_width"]
+    assert out["reference"]["hydrostatic"]["gives"] == ["p"]
+    assert out["metric"]["velocity_profile"]["needs"] == "u_x"
+    assert "needs" not in out["metric"]["front_position"]
+    assert main(["plugins"]) == 0
+    text = capsys.readouterr().out
+    assert "      gives: u_x, plug_half_width\n" in text and "      needs: runout\n" in text
+
+
 def test_blocked_plugin_disappears_from_the_command_line(tmp_path):
     env = dict(os.environ, MPSPH_BLOCK_PLUGINS="scene_dam_break")
     listing = subprocess.run([sys.executable, "-m", "mpsph.cli", "plugins"], capture_output=True, text=True, env=env)
