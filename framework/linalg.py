@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from .amg import Hierarchy
 PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
 
 # "auto" uses AMG from this many unknowns on. Measured on 2D grid matrices (stencil radius 3.1
@@ -202,10 +202,8 @@ def _resolve(kind: str, n: int) -> str:
     return kind
 
 
-def _amg(A: sp.csr_matrix):
-    import pyamg  # imported here: only large implicit systems need it
-
-    return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=50).aspreconditioner(cycle="V")
+def _amg(A: sp.csr_matrix) -> Hierarchy:
+    return Hierarchy(A)
 
 
 def solve_spd(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None, *, rtol: float = 1e-8,
@@ -221,7 +219,7 @@ def solve_spd(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None, *, 
         return LinearSolve(np.zeros(b.shape[0]), 0, 0.0, True)
     A = _as_csr(A, b.shape[0])
     if kind == "amg":
-        return _cg(A, b, x0, rtol, maxiter, _amg(A))
+        return _amg_cg(A, b, x0, rtol, maxiter, _amg(A))
     return _numba_cg(A, b, x0, rtol, maxiter, kind)
 
 
@@ -247,23 +245,21 @@ def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
     """CG in numba: Jacobi-preconditioned ("jacobi") or unpreconditioned ("none")."""
     args = (A.indptr, A.indices, A.data)
     dinv = _inverse_diagonal(*args) if kind == "jacobi" else np.ones(b.shape[0])
-    pcg = _pcg_parallel if A.nnz >= PARALLEL_NNZ and nb.get_num_threads() > 1 else _pcg_serial
+    pcg = _pcg_parallel if _parallel(A) else _pcg_serial
     x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))
     residual = _relative_residual(*args, b, x)
     return LinearSolve(x, int(iterations), float(residual), bool(converged))
 
 
-def _cg(A, b, x0, rtol, maxiter, M) -> LinearSolve:
-    """SciPy CG with preconditioner M (for AMG)."""
-    bnorm = float(np.linalg.norm(b))
-    count = [0]
+def _parallel(A) -> bool:
+    return A.nnz >= PARALLEL_NNZ and nb.get_num_threads() > 1
 
-    def _count(_xk):
-        count[0] += 1
 
-    x, info = spla.cg(A, b, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=M, callback=_count)
-    residual = float(np.linalg.norm(b - A @ x) / bnorm)
-    return LinearSolve(x, count[0], residual, info == 0)
+def _amg_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, hierarchy: Hierarchy) -> LinearSolve:
+    """CG in numba preconditioned by the numba V-cycle over ``hierarchy`` (mpsph.amg)."""
+    x, iterations, converged = hierarchy.solve(A, b, x0, rtol, maxiter, _parallel(A))
+    residual = _relative_residual(A.indptr, A.indices, A.data, b, x)
+    return LinearSolve(x, iterations, float(residual), converged)
 
 
 class SPDSolver:
@@ -321,7 +317,7 @@ class SPDSolver:
 
     def _solve(self, A, b, x0) -> LinearSolve:
         if self._active == "amg":
-            return _cg(A, b, x0, self.rtol, self.maxiter, self._M)
+            return _amg_cg(A, b, x0, self.rtol, self.maxiter, self._M)
         return _numba_cg(A, b, x0, self.rtol, self.maxiter, self._active)
 
     def _build(self, A: sp.csr_matrix) -> None:

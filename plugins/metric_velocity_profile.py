@@ -159,13 +159,19 @@ class VelocityProfile(mpsph.Metric):
             keep = self._window(t)
             rate_exact = self._quantity("shear_rate", case)
             stress_exact = self._quantity("shear_stress", case)
-            rate = float(np.nanmean(np.asarray(series["profile_shear_rate"])[keep])) if keep.any() else np.nan
-            stress = float(np.nanmean(np.asarray(series["profile_stress"])[keep])) if keep.any() else np.nan
+            rate = _finite_mean(np.asarray(series["profile_shear_rate"], dtype=float)[keep])
+            stress = _finite_mean(np.asarray(series["profile_stress"], dtype=float)[keep])
             out |= {"profile_shear_rate": rate, "profile_shear_rate_exact": rate_exact,
                     "profile_shear_rate_error": rate / rate_exact - 1.0 if rate_exact else None,
                     "profile_stress": stress, "profile_stress_exact": stress_exact,
                     "profile_stress_error": stress / stress_exact - 1.0 if stress_exact else None}
         return out
+
+
+def _finite_mean(values: np.ndarray) -> float:
+    """Mean of the finite values; NaN if there are none (a gap too narrow for a core band)."""
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if values.size else np.nan
 
 
 def _midpoint_rates(y: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -208,3 +208,95 @@ def test_unknown_preconditioner_lists_valid_names():
             call()
         assert "'ilu'" in str(err.value)
         assert all(name in str(err.value) for name in PRECONDITIONERS)
+
+
+# ---------------------------------------------------------------------------------------------- AMG
+
+def lattice_system(side: int, fixed_rows: int, diagonal: float = 0.0, seed: int = 0):
+    """A pressure-like system: the pairwise matrix (mpsph.linalg.pairwise_matrix) of MPS weights
+    re/r - 1 (re = 3.1 l0) on a jittered side x side lattice, the top ``fixed_rows`` rows Dirichlet
+    (identity rows, a free surface), plus ``diagonal`` on the free rows. Returns (A, row of each point)."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    a, c = np.divmod(np.arange(side * side), side)
+    x = np.column_stack([c, a]).astype(float) + rng.uniform(-0.1, 0.1, (side * side, 2))
+    pairs = cKDTree(x).query_pairs(3.1, output_type="ndarray")
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    coef = 3.1 / np.linalg.norm(x[i] - x[j], axis=1) - 1.0
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=side * side))])
+    fixed = a >= side - fixed_rows
+    return linalg.pairwise_matrix(indptr, j, coef, np.arange(side * side), fixed, diagonal), fixed
+
+
+def test_vcycle_is_a_symmetric_positive_definite_preconditioner():
+    """<M r1, r2> = <r1, M r2> and <M r, r> > 0, also with a current matrix other than the build's
+    (other Dirichlet rows and values, as a later time step gives). Round-off: the V-cycle sums
+    O(levels x nnz per row) products of O(1) terms, so 1e-12 of |M r1| |r2| is a generous bound."""
+    from mpsph.amg import Hierarchy
+
+    built, _ = lattice_system(40, 3)
+    later, _ = lattice_system(40, 5, diagonal=1e-3, seed=1)
+    hierarchy = Hierarchy(built, max_coarse=10)
+    assert hierarchy.levels >= 3  # smoothed intermediate levels, not only fine + dense coarse
+    rng = np.random.default_rng(8)
+    for A in (built, later):
+        for _ in range(3):
+            r1, r2 = rng.standard_normal((2, A.shape[0]))
+            m1, m2 = hierarchy.precondition(A, r1), hierarchy.precondition(A, r2)
+            assert abs(m1 @ r2 - r1 @ m2) <= 1e-12 * np.linalg.norm(m1) * np.linalg.norm(r2)
+            assert m1 @ r1 > 0 and m2 @ r2 > 0
+
+
+@pytest.mark.parametrize("diagonal", [0.0, 1e-3])
+def test_amg_cg_matches_pyamg_cycle_on_pairwise_systems(diagonal):
+    """Numba AMG-CG meets rtol on pressure-like systems with Dirichlet rows, in far fewer iterations
+    than Jacobi-CG, and gives pyamg's own preconditioned CG solution to within the tolerance
+    (both errors are below cond(A) rtol; cond of this 2,500-row system is ~1e3, so 1e-5 relative)."""
+    import pyamg
+
+    A, fixed = lattice_system(50, 2, diagonal)
+    b = np.where(fixed, 0.0, np.random.default_rng(9).standard_normal(A.shape[0]))
+    rtol = 1e-8
+    out = solve_spd(A, b, rtol=rtol, preconditioner="amg")
+    assert out.converged and out.residual <= rtol
+    assert out.residual == pytest.approx(np.linalg.norm(b - A @ out.x) / np.linalg.norm(b), rel=1e-6)
+    jacobi = solve_spd(A, b, rtol=rtol, preconditioner="jacobi")
+    assert out.iterations < jacobi.iterations / 3
+    M = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=50).aspreconditioner(cycle="V")
+    x_old, info = spla.cg(A, b, rtol=rtol, atol=0.0, M=M)
+    assert info == 0
+    assert np.linalg.norm(out.x - x_old) <= 1e-5 * np.linalg.norm(x_old)
+    assert np.all(out.x[fixed] == 0.0) or np.max(np.abs(out.x[fixed])) <= rtol * np.linalg.norm(b)
+
+
+def test_spd_solver_keeps_the_hierarchy_as_the_surface_moves():
+    """A sequence of one size whose Dirichlet rows change (a moving free surface): the hierarchy of
+    the first matrix serves them all (the finest level smooths the current matrix), each solve meets
+    rtol; a change of size builds a new hierarchy."""
+    solver = SPDSolver("amg", rtol=1e-8)
+    rng = np.random.default_rng(10)
+    for step, top in enumerate((2, 3, 4, 3, 5)):
+        A, fixed = lattice_system(40, top, 1e-3, seed=step)
+        b = np.where(fixed, 0.0, rng.standard_normal(A.shape[0]))
+        out = solver.solve(A, b)
+        assert out.converged and out.residual <= 1e-8
+        assert np.linalg.norm(b - A @ out.x) <= 1.01e-8 * np.linalg.norm(b)
+    assert solver.builds == 1
+    A, fixed = lattice_system(30, 2, 1e-3)
+    assert solver.solve(A, np.where(fixed, 0.0, 1.0)).converged
+    assert solver.builds == 2
+
+
+def test_amg_parallel_matches_serial_bitwise():
+    from mpsph.amg import Hierarchy
+
+    A, fixed = lattice_system(40, 2, 1e-3)
+    b = np.where(fixed, 0.0, np.random.default_rng(11).standard_normal(A.shape[0]))
+    h = Hierarchy(A)
+    serial = h.solve(A, b, np.zeros_like(b), 1e-8, 200, parallel=False)
+    parallel = h.solve(A, b, np.zeros_like(b), 1e-8, 200, parallel=True)
+    assert serial[1:] == parallel[1:] and serial[2]
+    assert np.array_equal(serial[0], parallel[0])
