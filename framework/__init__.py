@@ -12,7 +12,7 @@ from .components import (Component, FreeSurfaceDetector, Kernel, Metric, Operato
                          Reference, Rheology, Scene, SolveInfo, CaseInfo, time_tag)
 from .errors import MpsphError, PluginError, SimulationError, StudyError
 from .hookspecs import hookimpl
-from .params import Params, param
+from .params import Params, invalid, param
 from .scene import SceneData, lattice
 from .state import DUMMY, FLUID, WALL, Pairs, State
 
@@ -20,5 +20,5 @@ __version__ = "0.1.0"
 __all__ = ["Component", "FreeSurfaceDetector", "Kernel", "Metric", "OperatorSet", "PressureSolver",
            "Reference", "Rheology", "Scene", "SolveInfo", "CaseInfo", "time_tag", "MpsphError", "PluginError",
            "SimulationError", "StudyError",
-           "hookimpl", "Params", "param", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State",
+           "hookimpl", "Params", "param", "invalid", "SceneData", "lattice", "DUMMY", "FLUID", "WALL", "Pairs", "State",
            "run_study", "load_case", "load_results", "CaseResults"]

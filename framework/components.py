@@ -211,6 +211,13 @@ class Scene(Component, ABC):
     def build(self, spacing: float) -> SceneData:
         """The scene discretised with initial spacing l0 = ``spacing`` (m)."""
 
+    def check(self, spacing: float) -> list[str]:
+        """What makes the scene impossible to build at l0 = ``spacing`` (m), one message per problem
+        naming the parameter and what it needs (e.g. a length holding fewer than two particles);
+        empty if it can be built. Checked for every resolution when a study is validated, so it
+        must be cheap: it should not build the particles."""
+        return []
+
 
 @dataclass
 class CaseInfo:

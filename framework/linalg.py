@@ -9,8 +9,9 @@ Two back ends:
   so an iteration costs one SpMV (rows in parallel for larger matrices) and three vector passes
   and no Python call. This wins for small and medium systems, where SciPy's per-iteration Python
   overhead dominates.
-* ``"amg"``: SciPy CG preconditioned with a smoothed-aggregation AMG V-cycle (pyamg). Its
-  iteration count hardly grows with the size, so it wins for large systems.
+* ``"amg"``: CG preconditioned with a smoothed-aggregation AMG V-cycle (``mpsph.amg``: pyamg
+  builds the hierarchy, the cycle and the CG loop run in numba). Its iteration count hardly grows
+  with the size, so it wins for large systems.
 
 ``"auto"`` picks ``"jacobi"`` below ``AUTO_AMG_THRESHOLD`` unknowns and ``"amg"`` from there on.
 """

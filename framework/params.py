@@ -6,7 +6,9 @@ made with :func:`param`::
     class Params(mpsph.Params):
         beta: float = mpsph.param(0.97, unit="1", description="threshold n*/n0 below which ...", gt=0)
 
-The unit is an SI unit string (``"1"`` for dimensionless). Unknown keys are errors.
+The unit is an SI unit string (``"1"`` for dimensionless). Unknown keys are errors. A check that
+relates several parameters is a pydantic ``model_validator`` raising :func:`invalid`, which names the
+key the study file reports it at.
 """
 from __future__ import annotations
 
@@ -14,6 +16,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
+from pydantic_core import PydanticCustomError
+
+PROBLEMS = "study_problems"  # custom pydantic error type carrying (sub key path, message) pairs
 
 
 class Params(BaseModel):
@@ -25,6 +30,19 @@ class Params(BaseModel):
 def param(default: Any, *, unit: str, description: str, **constraints: Any) -> Any:
     """A declared parameter: default, SI unit, description and pydantic constraints (gt, ge, ...)."""
     return Field(default, description=description, json_schema_extra={"unit": unit}, **constraints)
+
+
+def invalid(key: str, message: str) -> PydanticCustomError:
+    """The error a parameter model's validator raises for a bad combination of values, reported at
+    ``key`` (a parameter name) with ``message`` (what was given, what was expected)::
+
+        @pydantic.model_validator(mode="after")
+        def _fits(self):
+            if self.column_width >= self.tank_length:
+                raise mpsph.invalid("column_width", f"{self.column_width} m does not fit ...")
+            return self
+    """
+    return PydanticCustomError(PROBLEMS, "{count} problem(s)", {"count": 1, "problems": [((key,), message)]})
 
 
 @dataclass(frozen=True)

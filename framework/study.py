@@ -40,7 +40,7 @@ from .components import Component, Metric
 from .errors import PluginError, StudyError, nearest
 from .figures import FIELDS, field_hint
 from .guards import GuardSettings
-from .params import Params, param
+from .params import PROBLEMS, Params, param
 from .registry import Registry, default_registry
 
 #: The stages whose effective radius a method sets, as a multiple of l0.
@@ -173,7 +173,7 @@ class Variant:
 
 # --- problems -------------------------------------------------------------------------------
 
-_PROBLEMS = "study_problems"  # custom pydantic error type carrying (sub key path, message) pairs
+_PROBLEMS = PROBLEMS  # the custom pydantic error type carrying (sub key path, message) pairs
 
 
 def _fail(problems: list[tuple[tuple, str]]) -> PydanticCustomError:
@@ -658,6 +658,22 @@ def _build_study_model(registry: Registry) -> type[BaseModel]:
                         problems.append((("runs", i), f"scene '{pair[0] or 'scene'}' with fluid '{pair[1] or 'fluid'}'"
                                          f" is already run by runs[{pairs[pair]}]: give each pair once"))
                     pairs.setdefault(pair, i)
+            if problems:
+                raise _fail(problems)
+            return self
+
+        @model_validator(mode="after")
+        def _buildable(self) -> "StudyFile":
+            """Each scene can be built at each resolution (:meth:`~mpsph.components.Scene.check`)."""
+            if self.scene is None:  # several scenes: each is checked in its own expanded document
+                return self
+            scene = self.scene
+            try:
+                found = [(i, msg) for i, l0 in enumerate(self.resolutions)
+                         for msg in registry.get("scene", scene.name)(scene.params).check(l0)]
+            except Exception as exc:  # a plugin's own check failing
+                found = [(0, f"scene '{scene.name}' cannot check its geometry: {exc}")]
+            problems = [(("resolutions", i), f"l0 = {self.resolutions[i]} m: {msg}") for i, msg in found]
             if problems:
                 raise _fail(problems)
             return self

@@ -10,6 +10,7 @@ Analytical solutions: ../shared/REFERENCE.md section 6.
 from __future__ import annotations
 
 import numpy as np
+import pydantic
 
 import mpsph
 from mpsph.scene import lattice
@@ -28,6 +29,24 @@ class Channel(mpsph.Scene):
         wall_speed: float = mpsph.param(0.0, unit="m/s", description="speed of the top wall along x (Couette)")
         wall_layers: int = mpsph.param(4, unit="1", ge=1, description="layers of wall particles (WALL and DUMMY)")
         pressure_wall_layers: int = mpsph.param(2, unit="1", ge=1, description="inner layers whose pressure is solved")
+
+        @pydantic.model_validator(mode="after")
+        def _layers(self):
+            if self.pressure_wall_layers > self.wall_layers:
+                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
+                                    f"layers: expected <= wall_layers")
+            return self
+
+    def check(self, spacing):
+        """The walls sit on y = 0 and y = 2h with the fluid rows l0 apart between them, so 2h must be a
+        whole number (at least 2) of spacings; else the last row would sit closer than l0 to a wall."""
+        gap = 2.0 * self.params.half_gap
+        rows = gap / spacing
+        if rows >= 2 - 1e-9 and abs(rows - round(rows)) <= 1e-6 * rows:
+            return []
+        near = [gap / k for k in sorted({max(int(np.floor(rows)), 2), max(int(np.ceil(rows)), 2)})]
+        return [f"the gap 2 half_gap = {gap} m is {rows:.4g} spacings; expected a whole number of at least 2 "
+                f"(nearest: l0 = {' or '.join(f'{x:.6g} m' for x in near)})"]
 
     def build(self, spacing):
         prm = self.params

@@ -9,6 +9,7 @@ particles and the rest DUMMY. An optional gate of wall particles at x = a rises 
 from __future__ import annotations
 
 import numpy as np
+import pydantic
 
 import mpsph
 from mpsph.scene import container, lattice
@@ -31,6 +32,25 @@ class DamBreak(mpsph.Scene):
         pressure_wall_layers: int = mpsph.param(2, unit="1", ge=1, description="inner layers whose pressure is solved (WALL)")
         gate_speed: float | None = mpsph.param(None, unit="m/s", gt=0, description="if set, a gate at x = a lifts at this speed")
         gravity: float = mpsph.param(9.81, unit="m/s^2", ge=0, description="gravitational acceleration, pointing in -y")
+
+        @pydantic.model_validator(mode="after")
+        def _fits(self):
+            if self.column_width >= self.tank_length:
+                raise mpsph.invalid("column_width", f"the column ({self.column_width} m) must be narrower than the "
+                                    f"floor it collapses onto: expected < tank_length = {self.tank_length} m")
+            if self.wall_height is not None and self.wall_height < self.column_height:
+                raise mpsph.invalid("wall_height", f"{self.wall_height} m is below the column it holds: expected >= "
+                                    f"column_height = {self.column_height} m (or leave it out: 1.25 column_height)")
+            if self.pressure_wall_layers > self.wall_layers:
+                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
+                                    f"layers: expected <= wall_layers")
+            return self
+
+    def check(self, spacing):
+        prm = self.params
+        return [f"{key} = {value} m holds {value / spacing:.2g} particles; expected at least 2 (l0 <= {value / 2:.4g} m)"
+                for key, value in (("column_width", prm.column_width), ("column_height", prm.column_height))
+                if value / spacing < 2 - 1e-9]
 
     def build(self, spacing):
         prm = self.params

@@ -5,6 +5,7 @@ Analytical solution: p = rho g (H - y), rho g H at the floor (../shared/REFERENC
 from __future__ import annotations
 
 import numpy as np
+import pydantic
 
 import mpsph
 from mpsph.scene import container, lattice
@@ -24,6 +25,19 @@ class HydrostaticTank(mpsph.Scene):
         wall_layers: int = mpsph.param(4, unit="1", ge=1, description="layers of wall particles (WALL and DUMMY)")
         pressure_wall_layers: int = mpsph.param(2, unit="1", ge=1, description="inner layers whose pressure is solved (WALL)")
         gravity: float = mpsph.param(9.81, unit="m/s^2", ge=0, description="gravitational acceleration, pointing down")
+
+        @pydantic.model_validator(mode="after")
+        def _layers(self):
+            if self.pressure_wall_layers > self.wall_layers:
+                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
+                                    f"layers: expected <= wall_layers")
+            return self
+
+    def check(self, spacing):
+        prm = self.params
+        sizes = (("width", prm.width), ("height", prm.height)) + ((("depth", prm.depth),) if prm.dim == 3 else ())
+        return [f"{key} = {value} m holds {value / spacing:.2g} particles; expected at least 2 (l0 <= {value / 2:.4g} m)"
+                for key, value in sizes if value / spacing < 2 - 1e-9]
 
     def build(self, spacing):
         prm = self.params

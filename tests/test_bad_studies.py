@@ -6,12 +6,15 @@ keys and plugin names, at any depth, and also feeds wholly random YAML-like data
 sweeps (valid, misspelt, unknown, garbage paths; values of every type; product, zip, lists of
 different lengths) and mutates a study of the second version (named scenes and fluids, runs).
 Whatever it builds, parsing either succeeds or raises StudyError naming the file; every error
-line has a key path and a message.
+line has a key path and a message. Impossible geometries (a column wider than its floor, walls
+lower than the fluid, a spacing too coarse for the scene, a channel gap that is not a whole number of
+spacings) and an output folder outside the study are checked one by one.
 """
 from __future__ import annotations
 
 import copy
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -93,8 +96,6 @@ def test_random_data_gives_only_study_errors(registry, data):
 
 
 def test_an_output_folder_outside_the_study_is_refused(registry, tmp_path):
-    import pytest
-
     data = copy.deepcopy(BASE)
     for bad in ("../elsewhere", "/tmp/out", "results/../../x"):
         data["output"] = bad
@@ -102,6 +103,49 @@ def test_an_output_folder_outside_the_study_is_refused(registry, tmp_path):
             parse_study(data, file="bad.yaml", base_dir=tmp_path, registry=registry)
     data["output"] = "results/mine"
     assert parse_study(data, file="bad.yaml", base_dir=tmp_path, registry=registry).output == tmp_path / "results/mine"
+
+
+# the Martin & Moyce column is a = 0.05715 m wide and 2a high, on a 0.4572 m floor
+@pytest.mark.parametrize("change, key, message", [
+    ({"scene": {"tank_length": 0.05}}, "scene.column_width",
+     "the column (0.05715 m) must be narrower than the floor it collapses onto: expected < tank_length = 0.05 m"),
+    ({"scene": {"wall_height": 0.1}}, "scene.wall_height", "0.1 m is below the column it holds: expected >= "
+     "column_height = 0.1143 m (or leave it out: 1.25 column_height)"),
+    ({"scene": {"wall_layers": 2, "pressure_wall_layers": 3}}, "scene.pressure_wall_layers",
+     "3 of 2 wall layers: expected <= wall_layers"),
+    ({"resolutions": [0.0028575, 0.04]}, "resolutions[1]",
+     "l0 = 0.04 m: column_width = 0.05715 m holds 1.4 particles; expected at least 2 (l0 <= 0.02857 m)"),
+])
+def test_an_impossible_geometry_is_one_line_naming_the_key(registry, change, key, message):
+    data = copy.deepcopy(BASE)
+    for section, value in change.items():
+        if isinstance(value, dict):
+            data[section].update(value)
+        else:
+            data[section] = value
+    with pytest.raises(StudyError) as info:
+        parse_study(data, file="bad.yaml", base_dir=STUDIES, registry=registry)
+    assert str(info.value) == f"bad.yaml: {key}: {message}"
+
+
+def test_a_channel_gap_must_be_a_whole_number_of_spacings(registry):
+    """The walls of a channel sit on y = 0 and 2h: with 6.67 spacings across, the top row would sit
+    2/3 l0 from the wall; the error offers the two spacings nearest the one given."""
+    data = yaml.safe_load((STUDIES / "poiseuille.yaml").read_text())
+    data["resolutions"] = [0.001, 0.003]
+    with pytest.raises(StudyError) as info:
+        parse_study(data, file="p.yaml", base_dir=STUDIES, registry=registry)
+    assert str(info.value) == ("p.yaml: resolutions[1]: l0 = 0.003 m: the gap 2 half_gap = 0.02 m is 6.667 spacings; "
+                               "expected a whole number of at least 2 (nearest: l0 = 0.00333333 m or 0.00285714 m)")
+
+
+def test_an_impossible_geometry_in_a_run_is_reported_at_the_run(registry):
+    """A second-version study: the scene of runs[0] is checked at that run's own resolutions."""
+    data = _v2(BASE)
+    data["runs"][1]["resolutions"] = [0.005, 0.15]
+    with pytest.raises(StudyError) as info:
+        parse_study(data, file="v2.yaml", base_dir=STUDIES, registry=registry)
+    assert "v2.yaml: runs[1].resolutions[1]: l0 = 0.15 m: column_width = 0.05715 m holds 0.38 particles" in str(info.value)
 
 
 # --- sweeps and the second version of the schema ------------------------------------------------
