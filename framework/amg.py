@@ -29,12 +29,60 @@ import scipy.sparse as sp
 # pyamg's default coarsest size is 10 rows; 50 is what mpsph used with pyamg's own cycle.
 MAX_COARSE = 50
 
-# The prolongation smoother's weight omega / rho(D^-1 A): pyamg's default estimates rho by Arnoldi
-# iterations in NumPy, whose OpenBLAS threads spin on a busy machine; the 'local' weighting takes
-# Gershgorin's bound row by row instead. Set-up of a 12,100-row pairwise system (29 entries a row,
-# 3 levels either way), 2 cores loaded ~2.5x: 3.3-4.8 s default, 0.29-0.33 s local
-# (0.39-0.49 s default with OPENBLAS_NUM_THREADS=1).
-SMOOTH = ("jacobi", {"omega": 4.0 / 3.0, "weighting": "local"})
+# The prolongation smoother P = (I - omega / rho(D^-1 A) D^-1 A) T (pyamg's default, omega = 4/3).
+# pyamg estimates rho by Arnoldi iterations in NumPy, whose OpenBLAS threads spin on a busy
+# machine: set-up of a 12,100-row pairwise system (29 entries a row), 2 cores loaded ~2.5x, took
+# 3.3-4.8 s (0.39-0.49 s with OPENBLAS_NUM_THREADS=1). Its 'local' weighting (Gershgorin's bound row
+# by row) avoids that (0.29-0.33 s) but damps P too little here: 16.1 against 13.1 CG iterations on
+# 10 flagship MPS systems at 48,654 unknowns. So rho is estimated by a power iteration in numba
+# (:func:`_spectral_radius`) handed to pyamg in place of its estimate during the set-up.
+SMOOTH = ("jacobi", {"omega": 4.0 / 3.0, "weighting": "diagonal"})
+POWER_ITERATIONS = 30
+
+
+@nb.njit(cache=True)
+def _power_iteration(indptr, indices, data, v, iterations):
+    """|K^k v| / |K^(k-1) v| after ``iterations`` products with K (CSR), v normalised in between."""
+    n = v.shape[0]
+    w = np.empty(n)
+    rho = 0.0
+    for _ in range(iterations):
+        nrm = 0.0
+        for i in range(n):
+            s = 0.0
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                s += data[k] * v[np.uint64(indices[k])]
+            w[i] = s
+            nrm += s * s
+        nrm = np.sqrt(nrm)
+        if nrm == 0.0:
+            return 0.0
+        rho = nrm
+        for i in range(n):
+            v[i] = w[i] / nrm
+    return rho
+
+
+def _spectral_radius(K, *args, **kwargs) -> float:
+    """rho(K) of K = D^-1 A (real, positive eigenvalues) by power iteration from a fixed start, so a
+    set-up is reproducible; stands in for pyamg.util.linalg.approximate_spectral_radius."""
+    K = sp.csr_matrix(K)
+    v = np.random.default_rng(0).uniform(0.5, 1.5, K.shape[0])
+    v /= np.sqrt(v @ v)
+    return float(_power_iteration(K.indptr, K.indices, K.data.astype(np.float64), v, POWER_ITERATIONS))
+
+
+def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
+    """pyamg's symmetric smoothed-aggregation set-up with :func:`_spectral_radius` for its estimate."""
+    import pyamg
+    import pyamg.aggregation.smooth as smooth
+
+    saved = smooth.approximate_spectral_radius
+    smooth.approximate_spectral_radius = _spectral_radius
+    try:
+        return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=max_coarse, smooth=SMOOTH)
+    finally:
+        smooth.approximate_spectral_radius = saved
 
 
 @nb.njit(cache=True)
@@ -273,14 +321,12 @@ class Hierarchy:
     """
 
     def __init__(self, A: sp.csr_matrix, max_coarse: int = MAX_COARSE) -> None:
-        import pyamg  # imported here: only large implicit systems need it
-
         A = sp.csr_matrix(A, dtype=np.float64)
         self.n = A.shape[0]
         if self.n <= max_coarse:
             levels_A, Ps = [A], []
         else:
-            ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=max_coarse, smooth=SMOOTH)
+            ml = _smoothed_aggregation(A, max_coarse)  # pyamg is imported there: only large systems need it
             levels_A = [lv.A.tocsr() for lv in ml.levels]
             Ps = [lv.P.tocsr() for lv in ml.levels[:-1]]
         for M in levels_A + Ps:

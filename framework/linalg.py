@@ -266,9 +266,12 @@ def _amg_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, hierarchy: Hierarchy) -> Lin
 class SPDSolver:
     """A CG solver for a sequence of slowly changing SPD systems of one size (one per time step).
 
-    The AMG hierarchy is built for one matrix and reused for the next ones: CG stays correct with
-    any fixed SPD preconditioner, only its iteration count grows. It is rebuilt when the size
-    changes, every ``max_age`` solves, or when a solve needs more than ``growth`` times the
+    The AMG hierarchy is built for one matrix and reused for the next ones: its V-cycle smooths the
+    current matrix on the finest level (``mpsph.amg``), so it stays an SPD preconditioner for any
+    SPD matrix of that size (a free surface that moves only changes which rows are identity rows;
+    the size, the non-dummy particles, stays), and CG stays correct; only its iteration count grows.
+    On the flagship dam break the hierarchy is not rebuilt within 30 steps at 13,000-104,000
+    particles (``studies/benchmarks/bench_solver.py``). It is rebuilt when the size changes, every ``max_age`` solves, or when a solve needs more than ``growth`` times the
     iterations measured right after the last build ("auto" is also re-resolved then). Jacobi takes
     the diagonal of each new matrix, so its "build" only records the size. Unless ``x0`` is given,
     each solve starts from the linear extrapolation 2 x_{k-1} - x_{k-2} of the last two solutions
