@@ -10,9 +10,33 @@ import numba as nb
 import numpy as np
 
 
-@nb.njit(cache=True, parallel=True)
 def apply_pairwise(indptr, indices, kind, k, u, wall_rows=False):
     """sum_j k_ij (u_j - u_i), (N, d), on the FLUID rows (and the WALL rows with ``wall_rows``; zero elsewhere)."""
+    return (_apply_pairwise_2d if u.shape[1] == 2 else _apply_pairwise_nd)(indptr, indices, kind, k, u, wall_rows)
+
+
+# Two scalar sums per row in 2D (as in pair_gradient below): 0.6-0.9x the time of accumulating in
+# out[i, a] on the flagship's 3.1 l0 pairs (one thread, medians of 21), the same results to the bit.
+@nb.njit(cache=True, parallel=True)
+def _apply_pairwise_2d(indptr, indices, kind, k, u, wall_rows):
+    n = u.shape[0]
+    out = np.zeros((n, 2))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        s0 = 0.0
+        s1 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            s0 += k[p] * (u[j, 0] - u[i, 0])
+            s1 += k[p] * (u[j, 1] - u[i, 1])
+        out[i, 0] = s0
+        out[i, 1] = s1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _apply_pairwise_nd(indptr, indices, kind, k, u, wall_rows):
     n, d = u.shape
     out = np.zeros((n, d))
     for i in nb.prange(n):
@@ -72,7 +96,6 @@ def over_r_squared(w, r, coef):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
 def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
     """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i.
 
@@ -80,6 +103,78 @@ def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
     the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
     Dummy neighbours and pairs with f_k = 0 are skipped. MPS: f = (d/n0) w/r^2; SPH: f = -V_j W'/r.
     """
+    kernel = {2: _gradient_2d, 3: _gradient_3d}.get(rij.shape[1], _gradient_nd)
+    return kernel(indptr, indices, rij, f, kind, phi, use_min, wall_rows)
+
+
+# In 2D and 3D the sums of a row are kept in scalars, one per direction, which the compiler holds in
+# registers; accumulating into out[i, a, b] in the pair loop (_gradient_nd, any dimension) stores to
+# memory at every pair, as the arrays may alias, and took 1.6-3x as long on the flagship's 3.1 l0
+# pairs (one thread, medians of 21, a loaded machine). The results are the same to the bit: the same
+# products are added in the same order.
+@nb.njit(cache=True, parallel=True)
+def _gradient_2d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+    n, m = indptr.shape[0] - 1, phi.shape[1]
+    out = np.zeros((n, 2, m))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        lo, hi = indptr[i], indptr[i + 1]
+        for b in range(m):
+            base = phi[i, b]
+            if use_min:
+                for k in range(lo, hi):
+                    j = indices[k]
+                    if kind[j] != 2:
+                        base = min(base, phi[j, b])
+            s0 = 0.0
+            s1 = 0.0
+            for k in range(lo, hi):
+                j = indices[k]
+                if kind[j] == 2 or f[k] == 0.0:
+                    continue
+                diff = phi[j, b] - base
+                s0 += f[k] * rij[k, 0] * diff
+                s1 += f[k] * rij[k, 1] * diff
+            out[i, 0, b] = s0
+            out[i, 1, b] = s1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_3d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+    n, m = indptr.shape[0] - 1, phi.shape[1]
+    out = np.zeros((n, 3, m))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        lo, hi = indptr[i], indptr[i + 1]
+        for b in range(m):
+            base = phi[i, b]
+            if use_min:
+                for k in range(lo, hi):
+                    j = indices[k]
+                    if kind[j] != 2:
+                        base = min(base, phi[j, b])
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for k in range(lo, hi):
+                j = indices[k]
+                if kind[j] == 2 or f[k] == 0.0:
+                    continue
+                diff = phi[j, b] - base
+                s0 += f[k] * rij[k, 0] * diff
+                s1 += f[k] * rij[k, 1] * diff
+                s2 += f[k] * rij[k, 2] * diff
+            out[i, 0, b] = s0
+            out[i, 1, b] = s1
+            out[i, 2, b] = s2
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_nd(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
     n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
     out = np.zeros((n, d, m))
     for i in nb.prange(n):
