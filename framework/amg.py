@@ -16,7 +16,10 @@ the coarse part adds a positive semi-definite term), so CG may use it. The fines
 *current* matrix while P_l and the coarse matrices come from the matrix of the build: M stays SPD for
 any SPD current matrix of the same size, and only its quality drifts as the system changes, which is
 what lets ``mpsph.linalg.SPDSolver`` keep a hierarchy over many time steps. The CG loop
-(:func:`amg_pcg`) is in numba too, so an iteration makes no Python call.
+(``_amg_pcg_*``, called by :meth:`Hierarchy.solve`) is in numba too, so an iteration makes no
+Python call. On 30 consecutive flagship pressure systems at 48,654 and 99,431 unknowns (two numba
+threads, set-up included) a solve takes 0.33-0.42 of the time of SciPy's CG with pyamg's Python
+cycle, in 13-17 CG iterations against 8-13 (``studies/benchmarks/bench_solver.py``).
 """
 from __future__ import annotations
 

@@ -27,18 +27,19 @@ import scipy.sparse as sp
 from .amg import Hierarchy
 PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
 
-# "auto" uses AMG from this many unknowns on. Measured on 2D grid matrices (stencil radius 3.1
-# cells, 29 nonzeros a row, weights re/r - 1, diagonal shift 1e-3), rtol 1e-8, 2 cores, median
-# of 9 solves, ms, from x0 = 0 / from the solution for a 1 % different rhs (a time step):
-#        n    numba Jacobi-CG   AMG-CG, hierarchy reused   AMG-CG + hierarchy setup
-#    2,025        2.6 / 2.1            7.2 / 4.0                  20 / 17
-#   10,000         26 / 15              33 / 22                   72 / 62
-#   14,884         33 / 35              33 / 36                   92 / 96
-#   19,881         73 / 56              48 / 48                  130 / 130
-#   50,176        187 / 183            131 / 143                 331 / 343
-# (run-to-run spread ~20 %): they break even near 15,000 unknowns with the reused hierarchy of
-# SPDSolver; solve_spd, which builds it on every call, would only gain from AMG beyond ~50,000.
-AUTO_AMG_THRESHOLD = 15_000
+# "auto" uses AMG from this many unknowns on. Measured on the flagship dam break's pressure systems
+# (30 consecutive steps replayed through SPDSolver, set-up amortised as it builds: once here; rtol
+# 1e-8, one thread, median of 3, 2 cores loaded ~2.3x; studies/benchmarks/bench_solver.py --kinds
+# amg jacobi), ms per solve wall (CPU), CG iterations:
+#                               unknowns   numba Jacobi-CG        numba AMG-CG (mpsph.amg)
+#    traditional_mps l0 10 mm     2,624    8.2 (4.3), 30.8 it.      7.6 (4.1), 6.1 it.
+#    isph            l0 10 mm     2,624    5.7 (2.9), 42.3 it.      4.8 (2.6), 6.4 it.
+#    traditional_mps l0 4.4 mm   11,879   70.0 (34.7), 50.7 it.    45.5 (22.3), 6.0 it.
+#    isph            l0 4.4 mm   11,879   66.5 (29.8), 88.6 it.    38.8 (16.4), 7.5 it.
+# AMG breaks even near the flagship's 2,624 unknowns and is 0.54-0.61 of Jacobi at 11,879. The
+# threshold sits between the two, so the flagship itself keeps its Jacobi solve (and its results).
+# (With pyamg's Python V-cycle the break-even was near 15,000 unknowns.)
+AUTO_AMG_THRESHOLD = 5_000
 
 # The numba CG runs the SpMV rows in parallel (prange) from this many stored entries on, when
 # numba has more than one thread. Speed-up of a whole solve on 2 threads (3 runs, idle machine):

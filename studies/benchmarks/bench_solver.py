@@ -3,25 +3,27 @@
 Run from the project folder:
 
     python studies/benchmarks/bench_solver.py [--spacings 0.0044 0.0021 0.00145] [--methods traditional_mps isph]
-        [--warmup 30] [--steps 30] [--repeats 3] [--old-rev 2301d8d] [--cache DIR]
+        [--warmup 30] [--steps 30] [--repeats 3] [--old-rev 2301d8d] [--kinds amg jacobi] [--cache DIR]
 
 Capture: the flagship case (``studies/xiang_chen_2012.yaml`` at l0 = ``--spacings``) is stepped at the
-study's dt = 1e-4 s (``Simulation.step``: ``Simulation.advance`` would stop the finer cases, where this dt
-is above the explicit viscous limit, 7.6e-5 s at l0 = 2.1 mm) for ``--warmup`` steps, then ``--steps`` more, during which every
+study's dt = 1e-4 s (``Simulation.step``: ``Simulation.advance`` stops traditional_mps at l0 = 2.1 mm, where this dt is
+above the explicit viscous limit, 7.6e-5 s) for ``--warmup`` steps, then ``--steps`` more, during which every
 ``SPDSolver.solve`` call of the pressure solver is recorded (matrix and right-hand side), together with
 how many hierarchy builds the run's own solver made in those steps (``SPDSolver.builds``). With
 ``--cache`` the systems are saved there and re-used by later runs of the script with the same case.
 
 Replay: the sequence of systems is solved in order by a fresh ``SPDSolver`` of the old back end (the
-``framework/linalg.py`` of git revision ``--old-rev``, loaded as a module of its own) and of the current
-one, in the same process, alternately, ``--repeats`` times each, with the preconditioner the plugins use
-(``auto``) and the plugins' rtol (1e-8). A solve's time includes the hierarchy (re)builds that
-SPDSolver makes, so setup is amortised as it really is. Reported per case: milliseconds per solve
-(median over the repeats of the mean over the sequence; wall clock, and the CPU time of the process,
-which a busy machine disturbs less on one thread; and the part of it spent building hierarchies),
-CG iterations per solve, builds, the worst
-relative residual reached, and the ratio new / old. Threads: what a run of that size uses
-(``mpsph.simulation.threads_for``), or ``--threads``. Nothing here asserts a time.
+``framework/linalg.py`` of git revision ``--old-rev``, loaded as a module of its own), of the current
+one and, with ``--kinds``, of the current one with those preconditioners (to place
+``AUTO_AMG_THRESHOLD``), in the same process, alternately, ``--repeats`` times each, with the
+preconditioner the plugins use (``auto``) and their rtol (1e-8). A solve's time includes the
+hierarchy (re)builds that SPDSolver makes, so set-up is amortised as it really is. Reported per case
+and path: milliseconds per solve (median over the repeats of the mean over the sequence), as wall
+clock, as CPU time of the process (which a busy machine disturbs less on one thread) and the part
+of the wall time spent building hierarchies; CG iterations per solve; builds; the worst relative
+residual; the ratios to the old path. Threads: what a run of that size uses
+(``mpsph.simulation.threads_for``), or ``--threads``. Captures at 100,000 particles take about 1.7 GB
+each in memory and in ``--cache``. Nothing here asserts a time.
 """
 from __future__ import annotations
 
