@@ -271,7 +271,7 @@ class SPDSolver:
     current matrix on the finest level (``mpsph.amg``), so it stays an SPD preconditioner for any
     SPD matrix of that size (a free surface that moves only changes which rows are identity rows;
     the size, the non-dummy particles, stays), and CG stays correct; only its iteration count grows.
-    On the flagship dam break the hierarchy is not rebuilt within 30 steps at 13,000-104,000
+    On the flagship dam break it was built at most once in 30 steps at 51,620 and 103,719
     particles (``studies/benchmarks/bench_solver.py``). It is rebuilt when the size changes, every ``max_age`` solves, or when a solve needs more than ``growth`` times the
     iterations measured right after the last build ("auto" is also re-resolved then). Jacobi takes
     the diagonal of each new matrix, so its "build" only records the size. Unless ``x0`` is given,
