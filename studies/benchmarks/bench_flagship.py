@@ -67,8 +67,11 @@ def _simulation(study, registry, method: str, spacing: float):
     from mpsph.simulation import Simulation
 
     scene = study.scene.create(registry).build(spacing)
+    # adaptive: the study's dt where it is within the time-step limits, else 0.9 of the explicit
+    # viscous limit (at l0 = 2.1 mm and below the fixed 1e-4 s is above it and a run would refuse it)
     sim = Simulation(scene, density=study.fluid.density, rheology=study.fluid.rheology.create(registry),
-                     method=build_method(study.methods[method], registry), dt=study.time.dt, end=study.time.end)
+                     method=build_method(study.methods[method], registry), dt=study.time.dt, end=study.time.end,
+                     policy="adaptive")
     return scene, sim
 
 
@@ -96,20 +99,22 @@ def measure(study, registry, method: str, spacing: float, warmup: int, steps: in
     numba.set_num_threads(threads or threads_for(scene.x.shape[0]))
     dt = study.time.dt
     for _ in range(warmup):
-        sim.step(dt)
+        sim.advance(sim.state.t + 10 * dt)
     start = sim.state.copy()
     n = scene.x.shape[0]
-    runs = []
+    runs, dts = [], []
     for _ in range(repeats):
         st = sim.state
         st.x[:], st.u[:], st.p[:], st.mu[:], st.surface[:] = start.x, start.u, start.p, start.mu, start.surface
         sim.ctx.moved()
         sim.timer.totals.clear()
         iterations = 0
+        t_start = st.t
         t0 = time.perf_counter()
         for _ in range(steps):  # as Simulation.run steps: the time-step limits, the step and the guards
             iterations += sim.advance(sim.state.t + 10 * dt).iterations
         total = time.perf_counter() - t0
+        dts.append((sim.state.t - t_start) / steps)
         per = {k: 1e6 * v / (steps * n) for k, v in sim.timer.totals.items()}
         per["other"] = 1e6 * total / (steps * n) - sum(per.values())
         per["total"] = 1e6 * total / (steps * n)
@@ -123,7 +128,7 @@ def measure(study, registry, method: str, spacing: float, warmup: int, steps: in
     neighbours = {stage: float(np.mean(np.diff(sim.ctx.pairs(stage).indptr))) for stage in sim.method.radii}
     return {"method": method, "spacing_m": spacing, "particles": n, "threads": numba.get_num_threads(),
             "counts": scene.counts(), "steps": steps,
-            "repeats": repeats, "dt_s": dt, "us_per_particle_step": cost,
+            "repeats": repeats, "dt_s": statistics.median(dts), "us_per_particle_step": cost,
             "spread_total": [min(p["total"] for p, _ in runs), max(p["total"] for p, _ in runs)],
             "pressure_iterations_per_step": statistics.median(it for _, it in runs),
             "neighbours_per_particle": neighbours, "status": "ok"}
@@ -148,16 +153,18 @@ def _table(rows: list[dict], machine: dict, args) -> str:
     lines = [f"# Flagship dam break (Xiang & Chen 2012), microseconds per particle-step (median of {args.repeats} runs)",
              "", f"Machine: {machine['cores']} cores, up to {machine['numba_threads']} numba threads "
              f"({machine['threading_layer']}; the threads column is what each case used), Python {machine['python']}, numba {machine['numba']}; "
-             f"{args.steps} steps timed after {args.warmup}, dt = {rows[0]['dt_s']:g} s. `output` is the study's "
-             "snapshots (VTU) amortised over its steps.", "",
-             "| method | l0 (m) | particles | threads | " + " | ".join(stages) + " | CG it./step | neighbours per particle |",
-             "|" + "---|" * (len(stages) + 6)]
+             f"{args.steps} steps timed after {args.warmup}; dt is the study's where the time-step limits allow it, "
+             "else 0.9 of the explicit viscous limit (the column: mean over the timed steps). `output` is the "
+             "study's snapshots (VTU) amortised over its steps.", "",
+             "| method | l0 (m) | particles | threads | dt (s) | " + " | ".join(stages)
+             + " | CG it./step | neighbours per particle |",
+             "|" + "---|" * (len(stages) + 7)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"| {r['method']} | {r['spacing_m']:g} | | {r['status']} |")
             continue
         c = r["us_per_particle_step"]
-        lines.append(f"| {r['method']} | {r['spacing_m']:g} | {r['particles']} | {r['threads']} | "
+        lines.append(f"| {r['method']} | {r['spacing_m']:g} | {r['particles']} | {r['threads']} | {r['dt_s']:.3g} | "
                      + " | ".join(f"{c.get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['pressure_iterations_per_step']:.1f} | "
                      + ", ".join(f"{k} {v:.1f}" for k, v in r["neighbours_per_particle"].items()) + " |")
