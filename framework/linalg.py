@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .amg import Hierarchy
+
 PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
 
 # "auto" uses AMG from this many unknowns on. Measured on the flagship dam break's pressure systems
@@ -272,8 +273,9 @@ class SPDSolver:
     SPD matrix of that size (a free surface that moves only changes which rows are identity rows;
     the size, the non-dummy particles, stays), and CG stays correct; only its iteration count grows.
     On the flagship dam break it was built at most once in 30 steps at 51,620 and 103,719
-    particles (``studies/benchmarks/bench_solver.py``). It is rebuilt when the size changes, every ``max_age`` solves, or when a solve needs more than ``growth`` times the
-    iterations measured right after the last build ("auto" is also re-resolved then). Jacobi takes
+    particles (``studies/benchmarks/bench_solver.py``). It is rebuilt when the size changes, every
+    ``max_age`` solves, or when a solve needs more than ``growth`` times the iterations measured
+    right after the last build ("auto" is also re-resolved then). Jacobi takes
     the diagonal of each new matrix, so its "build" only records the size. Unless ``x0`` is given,
     each solve starts from the linear extrapolation 2 x_{k-1} - x_{k-2} of the last two solutions
     (``extrapolate``; on the flagship dam break it cuts the Jacobi-CG iterations at rtol 1e-8 from
