@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .params import invalid
 from .state import DUMMY, FLUID, WALL
 
 
@@ -65,6 +66,20 @@ class SceneData:
     def counts(self) -> dict[str, int]:
         return {"fluid": int(np.sum(self.kind == FLUID)), "wall": int(np.sum(self.kind == WALL)),
                 "dummy": int(np.sum(self.kind == DUMMY))}
+
+
+def too_coarse(spacing: float, lengths: dict[str, float], at_least: int = 2) -> list[str]:
+    """For :meth:`Scene.check`: a message for each named length (m) that holds fewer than ``at_least``
+    particles at l0 = ``spacing`` (m)."""
+    return [f"{key} = {value} m holds {value / spacing:.2g} particles; expected at least {at_least} "
+            f"(l0 <= {value / at_least:.4g} m)" for key, value in lengths.items() if value / spacing < at_least - 1e-9]
+
+
+def check_wall_layers(params) -> None:
+    """For a scene's parameter validator: the pressure (WALL) layers are some of the wall layers."""
+    if params.pressure_wall_layers > params.wall_layers:
+        raise invalid("pressure_wall_layers", f"{params.pressure_wall_layers} of {params.wall_layers} wall "
+                      "layers: expected <= wall_layers")
 
 
 def lattice(lower, upper, spacing: float) -> np.ndarray:

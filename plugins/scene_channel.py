@@ -13,7 +13,7 @@ import numpy as np
 import pydantic
 
 import mpsph
-from mpsph.scene import lattice
+from mpsph.scene import check_wall_layers, lattice
 from mpsph.walls import box_surface
 
 
@@ -32,9 +32,7 @@ class Channel(mpsph.Scene):
 
         @pydantic.model_validator(mode="after")
         def _layers(self):
-            if self.pressure_wall_layers > self.wall_layers:
-                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
-                                    f"layers: expected <= wall_layers")
+            check_wall_layers(self)
             return self
 
     def check(self, spacing):

@@ -12,7 +12,7 @@ import numpy as np
 import pydantic
 
 import mpsph
-from mpsph.scene import container, lattice
+from mpsph.scene import check_wall_layers, container, lattice, too_coarse
 from mpsph.walls import box_surface
 
 
@@ -41,16 +41,12 @@ class DamBreak(mpsph.Scene):
             if self.wall_height is not None and self.wall_height < self.column_height:
                 raise mpsph.invalid("wall_height", f"{self.wall_height} m is below the column it holds: expected >= "
                                     f"column_height = {self.column_height} m (or leave it out: 1.25 column_height)")
-            if self.pressure_wall_layers > self.wall_layers:
-                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
-                                    f"layers: expected <= wall_layers")
+            check_wall_layers(self)
             return self
 
     def check(self, spacing):
-        prm = self.params
-        return [f"{key} = {value} m holds {value / spacing:.2g} particles; expected at least 2 (l0 <= {value / 2:.4g} m)"
-                for key, value in (("column_width", prm.column_width), ("column_height", prm.column_height))
-                if value / spacing < 2 - 1e-9]
+        return too_coarse(spacing, {"column_width": self.params.column_width,
+                                    "column_height": self.params.column_height})
 
     def build(self, spacing):
         prm = self.params

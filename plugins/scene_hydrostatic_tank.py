@@ -8,7 +8,7 @@ import numpy as np
 import pydantic
 
 import mpsph
-from mpsph.scene import container, lattice
+from mpsph.scene import check_wall_layers, container, lattice, too_coarse
 from mpsph.walls import box_surface
 
 
@@ -28,16 +28,12 @@ class HydrostaticTank(mpsph.Scene):
 
         @pydantic.model_validator(mode="after")
         def _layers(self):
-            if self.pressure_wall_layers > self.wall_layers:
-                raise mpsph.invalid("pressure_wall_layers", f"{self.pressure_wall_layers} of {self.wall_layers} wall "
-                                    f"layers: expected <= wall_layers")
+            check_wall_layers(self)
             return self
 
     def check(self, spacing):
         prm = self.params
-        sizes = (("width", prm.width), ("height", prm.height)) + ((("depth", prm.depth),) if prm.dim == 3 else ())
-        return [f"{key} = {value} m holds {value / spacing:.2g} particles; expected at least 2 (l0 <= {value / 2:.4g} m)"
-                for key, value in sizes if value / spacing < 2 - 1e-9]
+        return too_coarse(spacing, {"width": prm.width, "height": prm.height} | ({"depth": prm.depth} if prm.dim == 3 else {}))
 
     def build(self, spacing):
         prm = self.params
