@@ -23,11 +23,11 @@ cycle, in 13-17 CG iterations against 8-13 (``studies/benchmarks/bench_solver.py
 """
 from __future__ import annotations
 
-import types
-
 import numba as nb
 import numpy as np
 import scipy.sparse as sp
+
+from .linalg import _inverse_diagonal, _renamed
 
 # pyamg's default coarsest size is 10 rows; 50 is what mpsph used with pyamg's own cycle.
 MAX_COARSE = 50
@@ -86,22 +86,6 @@ def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
         return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=max_coarse, smooth=SMOOTH)
     finally:
         smooth.approximate_spectral_radius = saved
-
-
-@nb.njit(cache=True)
-def _diagonal_inverse(indptr, indices, data):
-    """1 / a_ii (duplicates summed); raises unless every a_ii > 0 (an SPD matrix has them)."""
-    n = indptr.shape[0] - 1
-    d = np.zeros(n)
-    for i in range(n):
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            if indices[k] == i:
-                d[i] += data[k]
-    for i in range(n):
-        if not d[i] > 0.0:
-            raise ValueError("AMG needs a positive diagonal (the matrix is not SPD)")
-        d[i] = 1.0 / d[i]
-    return d
 
 
 @nb.njit(cache=True)
@@ -225,7 +209,7 @@ def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, 
     xs = np.zeros(total)
     bs = np.zeros(total)
     res = np.zeros(total)
-    fdinv = _diagonal_inverse(indptr, indices, data)
+    fdinv = _inverse_diagonal(indptr, indices, data)
     bb = 0.0
     for i in range(n):
         bb += b[i] * b[i]
@@ -282,13 +266,6 @@ def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, 
         for i in range(n):
             p[i] = z[i] + beta * p[i]
     return x, maxiter, False
-
-
-def _renamed(f, name: str):
-    """A copy of f under another name: its serial and parallel numba builds get separate cache files."""
-    g = types.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
-    g.__qualname__ = name
-    return g
 
 
 _amg_pcg_serial = nb.njit(cache=True)(_renamed(_amg_pcg_py, "_amg_pcg_serial"))
@@ -365,7 +342,7 @@ class Hierarchy:
         self._check(A)
         z = np.empty(self.n)
         xs, bs, res = np.zeros(self.voff[-1]), np.zeros(self.voff[-1]), np.zeros(self.voff[-1])
-        fdinv = _diagonal_inverse(A.indptr, A.indices, A.data)
+        fdinv = _inverse_diagonal(A.indptr, A.indices, A.data)
         _vcycle(A.indptr, A.indices, A.data, fdinv, np.ascontiguousarray(r, dtype=np.float64), z, *self._args(),
                 xs, bs, res)
         return z

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import types
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from .amg import Hierarchy
+if TYPE_CHECKING:
+    from .amg import Hierarchy
 
 PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
 
@@ -68,7 +70,8 @@ def _spmv(indptr, indices, data, x, out):
 
 @nb.njit(cache=True)
 def _inverse_diagonal(indptr, indices, data):
-    """1 / diag(A) (duplicate diagonal entries summed); raises if a diagonal entry is not > 0."""
+    """1 / diag(A) (duplicate diagonal entries summed); raises if a diagonal entry is not > 0 (an SPD
+    matrix has them): the Jacobi preconditioner, and the finest-level smoother of mpsph.amg."""
     n = indptr.shape[0] - 1
     d = np.zeros(n)
     for i in range(n):
@@ -77,7 +80,7 @@ def _inverse_diagonal(indptr, indices, data):
                 d[i] += data[k]
     for i in range(n):
         if not d[i] > 0.0:
-            raise ValueError("Jacobi preconditioning needs a positive diagonal (A is not SPD)")
+            raise ValueError("Jacobi and AMG preconditioning need a positive diagonal (the matrix is not SPD)")
         d[i] = 1.0 / d[i]
     return d
 
@@ -206,6 +209,8 @@ def _resolve(kind: str, n: int) -> str:
 
 
 def _amg(A: sp.csr_matrix) -> Hierarchy:
+    from .amg import Hierarchy  # here: mpsph.amg builds on this module's kernels
+
     return Hierarchy(A)
 
 
