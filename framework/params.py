@@ -32,6 +32,11 @@ def param(default: Any, *, unit: str, description: str, **constraints: Any) -> A
     return Field(default, description=description, json_schema_extra={"unit": unit}, **constraints)
 
 
+def problems_error(problems: list[tuple[tuple, str]]) -> PydanticCustomError:
+    """A pydantic error carrying (key path, message) pairs, each reported at its own key."""
+    return PydanticCustomError(PROBLEMS, "{count} problem(s)", {"count": len(problems), "problems": problems})
+
+
 def invalid(key: str, message: str) -> PydanticCustomError:
     """The error a parameter model's validator raises for a bad combination of values, reported at
     ``key`` (a parameter name) with ``message`` (what was given, what was expected)::
@@ -42,7 +47,7 @@ def invalid(key: str, message: str) -> PydanticCustomError:
                 raise mpsph.invalid("column_width", f"{self.column_width} m does not fit ...")
             return self
     """
-    return PydanticCustomError(PROBLEMS, "{count} problem(s)", {"count": 1, "problems": [((key,), message)]})
+    return problems_error([((key,), message)])
 
 
 @dataclass(frozen=True)

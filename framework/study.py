@@ -41,6 +41,7 @@ from .errors import PluginError, StudyError, nearest
 from .figures import FIELDS, field_hint
 from .guards import GuardSettings
 from .params import PROBLEMS, Params, param
+from .params import problems_error as _fail  # (key path, message) pairs, each at its own key
 from .registry import Registry, default_registry
 
 #: The stages whose effective radius a method sets, as a multiple of l0.
@@ -173,13 +174,6 @@ class Variant:
 
 # --- problems -------------------------------------------------------------------------------
 
-_PROBLEMS = PROBLEMS  # the custom pydantic error type carrying (sub key path, message) pairs
-
-
-def _fail(problems: list[tuple[tuple, str]]) -> PydanticCustomError:
-    return PydanticCustomError(_PROBLEMS, "{count} problem(s)", {"count": len(problems), "problems": problems})
-
-
 def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -254,7 +248,7 @@ def _message(err: dict, root: type[BaseModel]) -> str:
 def _problems(exc: ValidationError, root: type[BaseModel]) -> list[tuple[tuple, str]]:
     out = []
     for err in exc.errors(include_url=False):
-        if err["type"] == _PROBLEMS:
+        if err["type"] == PROBLEMS:
             out += [(err["loc"] + sub, msg) for sub, msg in err["ctx"]["problems"]]
         else:
             out.append((err["loc"], _message(err, root)))
@@ -669,8 +663,8 @@ def _build_study_model(registry: Registry) -> type[BaseModel]:
                 return self
             scene = self.scene
             try:
-                found = [(i, msg) for i, l0 in enumerate(self.resolutions)
-                         for msg in registry.get("scene", scene.name)(scene.params).check(l0)]
+                instance = registry.get("scene", scene.name)(scene.params)
+                found = [(i, msg) for i, l0 in enumerate(self.resolutions) for msg in instance.check(l0)]
             except Exception as exc:  # a plugin's own check failing
                 found = [(0, f"scene '{scene.name}' cannot check its geometry: {exc}")]
             problems = [(("resolutions", i), f"l0 = {self.resolutions[i]} m: {msg}") for i, msg in found]
