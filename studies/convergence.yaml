@@ -10,6 +10,9 @@
 # (least-squares slope of log error on log l0, and each neighbouring pair's) rests on a factor 4 of
 # l0. The error is the RMS of u - u_exact over the rows relative to U (profile_error_rms); the
 # report's "Observed order of accuracy" table and comparison.json (observed_order) give the orders.
+# Classic MPS does not converge on Newtonian Poiseuille: its error stays near 1.3% RMS at every
+# resolution, because its lambda is the aligned lattice's while the rows slide past one another, so
+# the Laplacian is 1.3% weak at re = 2.1 l0 at any l0 (tests/test_poiseuille.py, sliding_rows_profile).
 #
 # Methods (as in the studies above): classic MPS with the implicit viscous step; the SPH-kernel MPS
 # of Xiang & Chen 2012 as the paper writes it (explicit; Newtonian Poiseuille only) and in its split

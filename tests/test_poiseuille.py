@@ -2,8 +2,13 @@
 
 Newtonian (studies/poiseuille.yaml): the steady velocity profile within 2% of
 u = G (h y - y^2/2)/mu (RMS over the channel, relative to the centreline speed), with 20 particles
-across the gap (issue 3's bound for the Newtonian case). Measured here: 1.3% explicit, 1.7% implicit
-(MPS Laplacian error near the walls; 0.4% of the implicit one is dt f / U, below).
+across the gap (issue 3's bound for the Newtonian case). Measured here: 1.3% explicit and implicit
+for classic MPS, 0.4% for ISPH split. Classic MPS runs 1.6% fast at the centreline, and this is the
+method, not a bug: lambda and n0 come from the aligned lattice, but in shear flow the rows slide past
+one another, and averaged over their relative offsets the weighted second moment sum_j dy_j^2 w_j
+that the Laplacian measures u'' with falls 1.3% below the lattice value at re = 2.1 l0 (0.3% at
+3.1 l0; +0.08% at 4.1 l0). The steady rows of that averaged operator (sliding_rows_profile) run
+1.69% fast at the centre with 1.35% RMS, against 0.47% and 0.47% for rows that do not slide.
 
 Bingham (studies/bingham_poiseuille.yaml): at y0/h = 0.3 and 0.6, the plug half-width within one
 particle spacing of y0 = tau_B/G, and the steady profile within 5% of the analytical one (RMS over the
@@ -41,8 +46,38 @@ import numpy as np
 import pytest
 
 from conftest import STUDIES, load, with_resolutions
+from mpsph.lattice_constants import lattice_constants
 from mpsph.runner import run_study
 from mpsph.study import parse_study
+
+
+def sliding_rows_profile(re: float, rows: int) -> np.ndarray:
+    """Steady plane Poiseuille rows of the classic MPS Laplacian (weight re/r - 1, re in l0) averaged over
+    the relative x-offsets of sliding rows, in units of f l0^2 / nu: rows y = 1 ... rows (l0), walls of
+    zero velocity at y <= 0 and y >= rows + 1. Solves (2d/(lambda n0)) sum_m c_m (u_{k+m} - u_k) = -1,
+    c_m = < sum_n w(|(n + s, m)|) >_s the mean weight row m apart over offsets s in [0, 1)."""
+    weight = lambda r: np.where((r > 0) & (r < re), re / np.maximum(r, 1e-300) - 1.0, 0.0)
+    n0, lam = lattice_constants(weight, 1.0, re, 2)
+    reach = int(np.ceil(re))
+    s = (np.arange(4000) + 0.5) / 4000
+    n = np.arange(-reach - 1, reach + 2)[:, None]
+    c = {m: np.mean(np.sum(weight(np.hypot(n + s, m)), axis=0)) for m in range(1, reach + 1)}
+    a = np.zeros((rows, rows))
+    for k in range(rows):
+        for m, cm in c.items():
+            for j in (k - m, k + m):
+                a[k, k] -= cm
+                if 0 <= j < rows:
+                    a[k, j] += cm
+    return np.linalg.solve(4.0 / (lam * n0) * a, -np.ones(rows))
+
+
+def test_sliding_rows_explain_mps_overspeed():
+    """The analysis behind the overspeed: 1.69% at re = 2.1 l0 with 19 rows (the exact centreline is
+    h^2/2 = 50 for h = 10 l0); near 0 for rows that stay aligned (the lattice's own lambda is exact
+    there up to the wall rows: 0.47%)."""
+    u = sliding_rows_profile(2.1, 19)
+    assert u.max() / 50.0 == pytest.approx(1.0169, abs=2e-4)
 
 
 def test_newtonian_poiseuille_profile(registry, tmp_path):
@@ -52,9 +87,15 @@ def test_newtonian_poiseuille_profile(registry, tmp_path):
     for method, row in rows.items():
         assert row["status"] == "finished", row["diagnosis"]
         print(f"\n{method}: RMS error {row['profile_error_rms']:.4f}, centreline {row['profile_speed_max']:.5f} "
-              f"m/s (exact {row['profile_speed_exact']:.5f})")
+              f"m/s (exact {row['profile_speed_exact']:.5f}, ratio {row['profile_speed_max'] / row['profile_speed_exact']:.4f})")
         assert row["profile_error_rms"] < 0.02
         assert abs(row["profile_speed_max"] / row["profile_speed_exact"] - 1) < 0.03  # the plug speed itself
+        if method.startswith("mps"):
+            # the sliding-row analysis (module docstring) predicts 1.69% fast; measured 1.6%. 0.3% for
+            # what the analysis leaves out: rows near the centre slide slowly past one another, so a
+            # run of 4 h^2/nu does not average over all their offsets
+            predicted = sliding_rows_profile(2.1, 19).max() / 50.0
+            assert row["profile_speed_max"] / row["profile_speed_exact"] == pytest.approx(predicted, abs=3e-3)
     stages = result.rows[0]
     case = json.loads((tmp_path / stages["case"] / "case.json").read_text())
     assert "free_surface" not in case["stages"]  # a closed channel needs no free-surface detection
