@@ -251,6 +251,8 @@ def _verbosity(p: argparse.ArgumentParser, top: bool) -> None:
 EPILOG = ("exit codes:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
           + "\n\nenvironment:\n  MPSPH_BLOCK_PLUGINS=name1,name2   do not load these plugin entry points"
           + "\n  MPSPH_ALLOW_PLUGINS=name1,name2   load only these third-party entry points (built-ins always)"
+          + "\n  MPSPH_THREADS=N                   numba threads of a case (default: 1 below 20,000 particles)"
+          + "\n  MPSPH_MALLOC=default              keep glibc's allocator thresholds (docs/performance.md)"
           "\n\nmpsph COMMAND --help shows the options of one command.")
 
 

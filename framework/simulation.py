@@ -25,6 +25,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from .allocator import retain_freed_memory
 from .components import FreeSurfaceDetector, Kernel, OperatorSet, PressureSolver, Rheology
 from .context import StageTimer, StepContext
 from .errors import SimulationError
@@ -122,6 +123,7 @@ class Simulation:
                  recorder: Callable[[float, State], None] | None = None, skin: float = 0.3,
                  policy: str = "fixed", dt_min: float | None = None, on_limit: str = "stop",
                  guards: GuardSettings | None = None, last_good: Callable[[State], None] | None = None) -> None:
+        retain_freed_memory()  # each step's arrays reuse freed memory instead of faulting in fresh pages
         self.scene, self.rho, self.rheology, self.method = scene, float(density), rheology, method
         self.dt, self.end, self.cfl = float(dt), float(end), cfl
         self.sample_interval = float(sample_interval or end / 100)
