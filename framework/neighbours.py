@@ -58,6 +58,13 @@ def _sort_rows(indptr, indices):
         indices[indptr[i]:indptr[i + 1]].sort()
 
 
+@nb.njit(cache=True)
+def _empty_pairs(indptr, d):
+    """Uninitialised (indices, rij, r) for the pairs of the CSR row pointer indptr in d dimensions."""
+    m = indptr[indptr.shape[0] - 1]
+    return np.empty(m, dtype=np.int64), np.empty((m, d)), np.empty(m)
+
+
 @nb.njit(cache=True, parallel=True)
 def _filter(x, re, cand_ptr, cand_idx, period):
     """Pairs closer than re among the candidates: CSR (indptr, indices, rij, r), rij = x_j - x_i
@@ -80,10 +87,7 @@ def _filter(x, re, cand_ptr, cand_idx, period):
                 cnt += 1
         counts[i + 1] = cnt
     indptr = np.cumsum(counts)
-    m = indptr[n]
-    indices = np.empty(m, dtype=np.int64)
-    rij = np.empty((m, d))
-    r = np.empty(m)
+    indices, rij, r = _empty_pairs(indptr, d)
     for i in nb.prange(n):
         pos = indptr[i]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
@@ -95,6 +99,17 @@ def _filter(x, re, cand_ptr, cand_idx, period):
                 r[pos] = np.sqrt(r2c[k])
                 pos += 1
     return indptr, indices, rij, r
+
+
+@nb.njit(cache=True, inline="always")
+def _separation_2d(x, i, j, xi, yi, px, py):
+    """x_j - x_i in 2D, the minimum image along the axes of period px, py > 0."""
+    dx, dy = x[j, 0] - xi, x[j, 1] - yi
+    if px > 0.0:
+        dx -= px * np.floor(dx / px + 0.5)
+    if py > 0.0:
+        dy -= py * np.floor(dy / py + 0.5)
+    return dx, dy
 
 
 @nb.njit(cache=True, parallel=True)
@@ -113,32 +128,21 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
         cnt = 0
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             j = cand_idx[k]
-            dx, dy = x[j, 0] - xi, x[j, 1] - yi
-            if px > 0.0:
-                dx -= px * np.floor(dx / px + 0.5)
-            if py > 0.0:
-                dy -= py * np.floor(dy / py + 0.5)
+            dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
             r2 = dx * dx + dy * dy
             r2c[k] = r2
             if r2 < re2:
                 cnt += 1
         counts[i + 1] = cnt
     indptr = np.cumsum(counts)
-    m = indptr[n]
-    indices = np.empty(m, dtype=np.int64)
-    rij = np.empty((m, 2))
-    r = np.empty(m)
+    indices, rij, r = _empty_pairs(indptr, 2)
     for i in nb.prange(n):
         pos = indptr[i]
         xi, yi = x[i, 0], x[i, 1]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             if r2c[k] < re2:
                 j = cand_idx[k]
-                dx, dy = x[j, 0] - xi, x[j, 1] - yi
-                if px > 0.0:
-                    dx -= px * np.floor(dx / px + 0.5)
-                if py > 0.0:
-                    dy -= py * np.floor(dy / py + 0.5)
+                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
                 indices[pos] = j
                 rij[pos, 0] = dx
                 rij[pos, 1] = dy
@@ -148,9 +152,9 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
 
 
 @nb.njit(cache=True, parallel=True)
-def _subset(indptr, indices, rij, r, re):
-    """The pairs closer than re of a CSR pair list (a larger radius at the same positions)."""
-    n, d = indptr.shape[0] - 1, rij.shape[1]
+def _cut_pointer(indptr, r, re):
+    """The CSR row pointer of the pairs closer than re in a pair list of a larger radius."""
+    n = indptr.shape[0] - 1
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
         c = 0
@@ -158,11 +162,15 @@ def _subset(indptr, indices, rij, r, re):
             if r[k] < re:
                 c += 1
         counts[i + 1] = c
-    out_ptr = np.cumsum(counts)
-    m = out_ptr[n]
-    out_idx = np.empty(m, dtype=np.int64)
-    out_rij = np.empty((m, d))
-    out_r = np.empty(m)
+    return np.cumsum(counts)
+
+
+@nb.njit(cache=True, parallel=True)
+def _subset(indptr, indices, rij, r, re, out_ptr):
+    """The pairs closer than re of a CSR pair list (a larger radius at the same positions), their
+    row pointer out_ptr given (:func:`_cut_pointer`)."""
+    n, d = indptr.shape[0] - 1, rij.shape[1]
+    out_idx, out_rij, out_r = _empty_pairs(out_ptr, d)
     for i in nb.prange(n):
         p = out_ptr[i]
         for k in range(indptr[i], indptr[i + 1]):
@@ -176,22 +184,12 @@ def _subset(indptr, indices, rij, r, re):
 
 
 @nb.njit(cache=True, parallel=True)
-def _subset_2d(indptr, indices, rij, r, re):
-    """:func:`_subset` written out for two dimensions: the same pairs in 0.66 of the time (3.1 l0 out of
-    the flagship's 4.1 l0 pairs, one thread, medians of 41)."""
+def _subset_2d(indptr, indices, rij, r, re, out_ptr):
+    """:func:`_subset` written out for two dimensions: with the counting pass, the same pairs in 0.66
+    of the time (3.1 l0 out of the flagship's 4.1 l0 pairs, one thread, medians of 41; a branch on
+    the dimension inside the general loop gave 0.8)."""
     n = indptr.shape[0] - 1
-    counts = np.zeros(n + 1, dtype=np.int64)
-    for i in nb.prange(n):
-        c = 0
-        for k in range(indptr[i], indptr[i + 1]):
-            if r[k] < re:
-                c += 1
-        counts[i + 1] = c
-    out_ptr = np.cumsum(counts)
-    m = out_ptr[n]
-    out_idx = np.empty(m, dtype=np.int64)
-    out_rij = np.empty((m, 2))
-    out_r = np.empty(m)
+    out_idx, out_rij, out_r = _empty_pairs(out_ptr, 2)
     for i in nb.prange(n):
         p = out_ptr[i]
         for k in range(indptr[i], indptr[i + 1]):
@@ -205,9 +203,11 @@ def _subset_2d(indptr, indices, rij, r, re):
     return out_ptr, out_idx, out_rij, out_r
 
 
-def _cut(pairs, re):
-    """The pairs closer than re out of a CSR pair list of a larger radius."""
-    return (_subset_2d if pairs[2].shape[1] == 2 else _subset)(*pairs, re)
+def _cut(pairs, re, general=False):
+    """The pairs closer than re out of a CSR pair list (indptr, indices, rij, r) of a larger radius
+    (``general``: the loop of any dimension, which the tests compare with the 2D one)."""
+    fill = _subset_2d if pairs[2].shape[1] == 2 and not general else _subset
+    return fill(*pairs, re, _cut_pointer(pairs[0], pairs[3], re))
 
 
 @nb.njit(cache=True, parallel=True)
