@@ -16,6 +16,12 @@ initial square/cubic lattice for that re, :mod:`mpsph.lattice_constants`):
                      (``wall_viscosity = "mean"``) or the fluid particle's mu (``"fluid"``, below)
 Dummy particles count in the number density only; every other sum skips them.
 
+lambda and n0 are the aligned lattice's. In shear flow the rows slide past one another, and averaged
+over their relative offsets the second moment sum_j dy_j^2 w_ij the Laplacian measures u'' with is
+1.3% below the lattice value at re = 2.1 l0 (0.3% at 3.1 l0, +0.08% at 4.1 l0) at any resolution:
+steady plane Poiseuille flow runs 1.6% fast at the centreline with re = 2.1 l0 (predicted 1.69%,
+tests/test_poiseuille.py), an error that does not fall with l0.
+
 The viscosity of a wall particle: the gradient above has no wall rows, so the core's strain-rate
 stage gives every wall particle mu(0), the largest viscosity of a shear-dependent law (2500 Pa s
 for Papanastasiou with tau_B = 25 Pa, m = 100 s). With ``wall_viscosity = "mean"`` that value enters
