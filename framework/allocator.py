@@ -6,7 +6,7 @@ and distances. glibc serves blocks above its mmap threshold (128 KiB at start, r
 freed) from fresh mappings, and gives the top of its heap back to the system once more than the trim
 threshold is free, so the next step's arrays fault in their pages again, at every write of a new
 page. With both thresholds raised (``mallopt``), freed blocks are reused: a whole flagship step took
-0.79 (classic MPS), 0.85-0.90 (ISPH) and 0.67-0.72 (the SPH-kernel MPS) of the time, measured in one
+0.91 (classic MPS), 0.83-0.88 (ISPH) and 0.70-0.84 (the SPH-kernel MPS) of the time, measured in one
 process with alternating blocks of 10 steps, one thread (docs/performance.md, item 11). The price
 is that memory freed by a run is kept by its process until it exits.
 

@@ -203,10 +203,9 @@ def _subset_2d(indptr, indices, rij, r, re, out_ptr):
     return out_ptr, out_idx, out_rij, out_r
 
 
-def _cut(pairs, re, general=False):
-    """The pairs closer than re out of a CSR pair list (indptr, indices, rij, r) of a larger radius
-    (``general``: the loop of any dimension, which the tests compare with the 2D one)."""
-    fill = _subset_2d if pairs[2].shape[1] == 2 and not general else _subset
+def _cut(pairs, re):
+    """The pairs closer than re out of a CSR pair list (indptr, indices, rij, r) of a larger radius."""
+    fill = _subset_2d if pairs[2].shape[1] == 2 else _subset
     return fill(*pairs, re, _cut_pointer(pairs[0], pairs[3], re))
 
 

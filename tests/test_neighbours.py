@@ -209,7 +209,7 @@ def test_a_period_shorter_than_three_cutoffs_is_refused():
 def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
     """neighbours._filter_2d and _subset_2d (the 2D loops written out) return the general ones' pairs
     exactly, with and without periodic axes."""
-    from mpsph.neighbours import _cut, _filter, _filter_2d, build_candidates
+    from mpsph.neighbours import _cut_pointer, _filter, _filter_2d, _subset, _subset_2d, build_candidates
     rng = np.random.default_rng(seed)
     x = rng.uniform(0.0, 1.0, (400, 2))
     period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
@@ -217,5 +217,6 @@ def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
     big = _filter(x, 0.1, *cand, period)
     for a, b in zip(big, _filter_2d(x, 0.1, *cand, period)):
         assert a.dtype == b.dtype and np.array_equal(a, b)
-    for a, b in zip(_cut(big, 0.07, general=True), _cut(big, 0.07)):
+    ptr = _cut_pointer(big[0], big[3], 0.07)
+    for a, b in zip(_subset(*big, 0.07, ptr), _subset_2d(*big, 0.07, ptr)):
         assert a.dtype == b.dtype and np.array_equal(a, b)

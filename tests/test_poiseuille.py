@@ -49,17 +49,20 @@ from conftest import STUDIES, load, with_resolutions
 from mpsph.lattice_constants import lattice_constants
 from mpsph.runner import run_study
 from mpsph.study import parse_study
+from mpsph_plugins.mps_koshizuka_oka_1996 import MPSWeight
 
 
-def sliding_rows_profile(re: float, rows: int) -> np.ndarray:
-    """Steady plane Poiseuille rows of the classic MPS Laplacian (weight re/r - 1, re in l0) averaged over
-    the relative x-offsets of sliding rows, in units of f l0^2 / nu: rows y = 1 ... rows (l0), walls of
-    zero velocity at y <= 0 and y >= rows + 1. Solves (2d/(lambda n0)) sum_m c_m (u_{k+m} - u_k) = -1,
-    c_m = < sum_n w(|(n + s, m)|) >_s the mean weight row m apart over offsets s in [0, 1)."""
-    weight = lambda r: np.where((r > 0) & (r < re), re / np.maximum(r, 1e-300) - 1.0, 0.0)
+def sliding_rows_profile(re: float, rows: int, sliding: bool = True) -> np.ndarray:
+    """Steady plane Poiseuille rows of the classic MPS Laplacian (its weight re/r - 1, re in l0) averaged
+    over the relative x-offsets of sliding rows (or of rows that stay aligned), in units of f l0^2 / nu:
+    rows y = 1 ... rows (l0), walls of zero velocity at y <= 0 and y >= rows + 1. Solves
+    (2d/(lambda n0)) sum_m c_m (u_{k+m} - u_k) = -1, c_m = < sum_n w(|(n + s, m)|) >_s the mean weight
+    row m apart over offsets s in [0, 1) (s = 0 for aligned rows)."""
+    kernel = MPSWeight()
+    weight = lambda r: kernel.weight(np.ravel(r), re, 2).reshape(np.shape(r))
     n0, lam = lattice_constants(weight, 1.0, re, 2)
     reach = int(np.ceil(re))
-    s = (np.arange(4000) + 0.5) / 4000
+    s = (np.arange(4000) + 0.5) / 4000 if sliding else np.zeros(1)
     n = np.arange(-reach - 1, reach + 2)[:, None]
     c = {m: np.mean(np.sum(weight(np.hypot(n + s, m)), axis=0)) for m in range(1, reach + 1)}
     a = np.zeros((rows, rows))
@@ -74,10 +77,11 @@ def sliding_rows_profile(re: float, rows: int) -> np.ndarray:
 
 def test_sliding_rows_explain_mps_overspeed():
     """The analysis behind the overspeed: 1.69% at re = 2.1 l0 with 19 rows (the exact centreline is
-    h^2/2 = 50 for h = 10 l0); near 0 for rows that stay aligned (the lattice's own lambda is exact
-    there up to the wall rows: 0.47%)."""
-    u = sliding_rows_profile(2.1, 19)
-    assert u.max() / 50.0 == pytest.approx(1.0169, abs=2e-4)
+    h^2/2 = 50 for h = 10 l0); 0.47% for rows that stay aligned, where the lattice's own lambda is
+    exact for a parabola and only the rows next to the walls are off. Tolerances 2e-4: the values
+    computed (1.01694, 1.00473), to the digits quoted."""
+    assert sliding_rows_profile(2.1, 19).max() / 50.0 == pytest.approx(1.0169, abs=2e-4)
+    assert sliding_rows_profile(2.1, 19, sliding=False).max() / 50.0 == pytest.approx(1.0047, abs=2e-4)
 
 
 def test_newtonian_poiseuille_profile(registry, tmp_path):
