@@ -34,7 +34,7 @@ from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
 from .state import FLUID, State
-from .walls import TREATMENTS, ghost_velocities, viscous_kinds
+from .walls import TREATMENTS, GhostVelocities, viscous_kinds
 
 
 #: Below this many particles a run uses one numba thread: the parallel regions of a step are too
@@ -154,6 +154,7 @@ class Simulation:
         if method.wall_velocity == "mirror" and self.surface is None and scene.walls:
             raise ValueError("wall_velocity 'mirror' needs the scene's wall surface points (SceneData.surface); "
                              "this scene gives none: use no_slip or free_slip")
+        self._ghosts = GhostVelocities(l0, scene.period, scene.domain[0], skin=skin, moving=self.moving_walls)
         self.stages = self._assemble()
         # the stages that ask for pairs at x*: their radii are found in one pass (StepContext.prefetch)
         self._after_predict = sorted({*method.pressure.stages} | ({method.free_surface.stage} if "free_surface"
@@ -193,8 +194,7 @@ class Simulation:
         if treatment == "free_slip":
             return view, st.u
         with self.timer("wall_velocity"):
-            u = ghost_velocities(st.x, st.u, st.kind, self.surface, self.scene.l0, self.scene.period,
-                                 self.scene.domain[0])
+            u = self._ghosts(st.x, st.u, st.kind, self.surface)
         return view, u
 
     def step(self, dt: float) -> Any:

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from mpsph.scene import container, lattice
 from mpsph.state import DUMMY, FLUID, WALL
-from mpsph.walls import box_surface, ghost_velocities, viscous_kinds
+from mpsph.walls import GhostVelocities, box_surface, ghost_velocities, viscous_kinds
 
 L0 = 0.01
 
@@ -92,3 +92,29 @@ def test_viscous_kinds():
     np.testing.assert_array_equal(viscous_kinds(kind, "mirror"), [FLUID, WALL, WALL])
     np.testing.assert_array_equal(viscous_kinds(kind, "free_slip"), [FLUID, DUMMY, DUMMY])
     assert viscous_kinds(kind, "no_slip") is kind
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_kept_search_gives_what_a_fresh_one_gives(moving):
+    """GhostVelocities keeps its mirror points and its Verlet candidates between calls: along 40 steps
+    of random motion (up to 0.05 l0 a step, so the candidates are rebuilt several times) it returns
+    exactly, to the bit, what a search from nothing returns at each state (the sums run in ascending
+    particle order either way); moving walls carry their surface points along."""
+    rng = np.random.default_rng(3)
+    x, kind, s = tank(width=0.15, height=0.1)
+    fluid = kind == FLUID
+    x, s = x.copy(), s.copy()
+    kept = GhostVelocities(L0, np.zeros(2), np.zeros(2), moving=moving)
+    for _ in range(40):
+        u = rng.normal(size=x.shape)
+        if not moving:
+            u[~fluid] = 0.0
+        step = 0.05 * L0 * rng.uniform(-1.0, 1.0, size=x.shape)
+        if moving:  # the walls move as one body
+            step[~fluid] = step[~fluid][0]
+            s[~fluid] += step[~fluid]
+        else:
+            step[~fluid] = 0.0
+        x += step
+        np.testing.assert_array_equal(kept(x, u, kind, s), ghost_velocities(x, u, kind, s, L0, np.zeros(2), np.zeros(2)))
+    assert 1 < kept.builds < 40 if not moving else kept.builds == 40
