@@ -44,6 +44,21 @@ from .walls import TREATMENTS, GhostVelocities, viscous_kinds
 SERIAL_BELOW = 20_000
 
 
+@numba.njit(cache=True)
+def _fluid_maxima(u, mu, fluid):
+    """(largest |u|^2 in m^2/s^2, largest mu in Pa s) over the fluid particles (0 if there are none): the
+    inputs of the advection and viscous limits in one pass (0.2 ms in NumPy on the flagship, every step)."""
+    u2, mu_max = 0.0, 0.0
+    for i in range(u.shape[0]):
+        if fluid[i]:
+            s = 0.0
+            for a in range(u.shape[1]):
+                s += u[i, a] * u[i, a]
+            u2 = max(u2, s)
+            mu_max = max(mu_max, mu[i])
+    return u2, mu_max
+
+
 def threads_for(n_particles: int) -> int:
     """Numba threads for a run of n particles: MPSPH_THREADS if set, else 1 below SERIAL_BELOW."""
     env = os.environ.get("MPSPH_THREADS")
@@ -278,11 +293,8 @@ class Simulation:
         if st.t + dt >= t_event - 1e-9 * dt:
             dt = t_event - st.t
         info = self.step(dt)
-        fluid = st.kind == FLUID  # u^n is the step's own copy in ctx.previous
-        accel = np.linalg.norm(st.u[fluid] - self.ctx.previous[1][fluid], axis=1) / dt
-        self._accel_max = float(np.max(accel, initial=0.0))
-        with self.timer("guards"):
-            self.guards.accumulate()
+        with self.timer("guards"):  # the guards' pass over the state also gives the largest acceleration
+            self._accel_max = self.guards.accumulate() / dt
             self._check(info)
         return info
 
@@ -297,11 +309,12 @@ class Simulation:
     def limits(self) -> dict[str, float]:
         """The stability limits (s) at the present state: advection, viscous (explicit steps), acceleration."""
         st = self.state
-        fluid = st.kind == FLUID
-        umax = float(np.max(np.linalg.norm(st.u[fluid], axis=1), initial=0.0))
+        mu = st.mu if isinstance(st.mu, np.ndarray) and st.mu.shape == (st.n,) else np.full(st.n, st.mu, dtype=float)
+        u2, mu_max = _fluid_maxima(st.u, mu, st.kind == FLUID)
+        umax = float(np.sqrt(u2))
         out = {"advection": self.scene.l0 / umax if umax > 0 else np.inf}
         if np.isfinite(self._viscous_unit):
-            nu = float(np.max(st.mu[fluid], initial=0.0)) / self.rho
+            nu = float(mu_max) / self.rho
             out["viscous"] = self._viscous_unit / nu if nu > 0 else np.inf
         out["acceleration"] = 0.25 * np.sqrt(self.scene.l0 / self._accel_max) if self._accel_max > 0 else np.inf
         return out
