@@ -300,3 +300,42 @@ def test_amg_parallel_matches_serial_bitwise():
     parallel = h.solve(A, b, np.zeros_like(b), 1e-8, 200, parallel=True)
     assert serial[1:] == parallel[1:] and serial[2]
     assert np.array_equal(serial[0], parallel[0])
+
+
+@pytest.mark.parametrize("order", ["particle", "shuffled"])
+def test_pairwise_matrix_is_its_definition(order):
+    """A_ii = diagonal + sum_j c_ij, A_ij = -c_ij between free rows, identity rows where fixed, particles
+    without a row left out, c = 0 pairs skipped: against a dense build from that definition, with rows
+    numbered in particle order (the one-pass assembly) and shuffled (the two-pass one)."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(7)
+    n = 150
+    x = rng.uniform(0.0, 6.0, (n, 2))
+    tree_pairs = cKDTree(x).query_pairs(1.5, output_type="ndarray")
+    i = np.concatenate([tree_pairs[:, 0], tree_pairs[:, 1]])
+    j = np.concatenate([tree_pairs[:, 1], tree_pairs[:, 0]])
+    o = np.lexsort((j, i))
+    i, j = i[o], j[o]
+    c = 1.5 / np.linalg.norm(x[i] - x[j], axis=1) - 1.0
+    c[rng.random(c.size) < 0.1] = 0.0
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=n))])
+    has_row = rng.random(n) < 0.9
+    fixed = rng.random(n) < 0.15
+    row_of = np.full(n, -1, dtype=np.int64)
+    rows = np.flatnonzero(has_row)
+    row_of[rows] = np.arange(rows.size) if order == "particle" else rng.permutation(rows.size)
+    A = linalg.pairwise_matrix(indptr, j, c, row_of, fixed, 0.25).toarray()
+    want = np.zeros((rows.size, rows.size))
+    for a in rows:
+        ra = row_of[a]
+        if fixed[a]:
+            want[ra, ra] = 1.0
+            continue
+        want[ra, ra] += 0.25
+        for k in range(indptr[a], indptr[a + 1]):
+            b = j[k]
+            want[ra, ra] += c[k]
+            if has_row[b] and not fixed[b] and c[k] != 0.0:
+                want[ra, row_of[b]] -= c[k]
+    np.testing.assert_allclose(A, want, rtol=1e-14, atol=1e-14)
