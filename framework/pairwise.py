@@ -75,14 +75,17 @@ def viscosity_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fl
     return out
 
 
-@nb.njit(cache=True)
-def skip_dummy(indptr, indices, kind, c):
-    """The coefficients c with every pair that has a dummy end (i or j) set to 0."""
-    out = c.copy()
-    for i in range(indptr.shape[0] - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            if kind[i] == 2 or kind[indices[k]] == 2:
-                out[k] = 0.0
+@nb.njit(cache=True, parallel=True)
+def skip_dummy(indptr, indices, kind, c, scale=1.0):
+    """scale c_k per pair, 0 for every pair that has a dummy end (i or j)."""
+    out = np.empty(c.shape[0])
+    for i in nb.prange(indptr.shape[0] - 1):
+        lo, hi = indptr[i], indptr[i + 1]
+        if kind[i] == 2:
+            out[lo:hi] = 0.0
+            continue
+        for k in range(lo, hi):
+            out[k] = 0.0 if kind[np.uint64(indices[k])] == 2 else scale * c[k]
     return out
 
 

@@ -200,7 +200,7 @@ class MPSOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._laplacian_coef(pairs.re) * pairs.w)
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, pairs.w, self._laplacian_coef(pairs.re))
 
     def pressure_gradient(self, pairs, p, rho):
         n0 = self.constants(pairs.re)[0]

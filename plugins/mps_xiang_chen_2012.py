@@ -233,8 +233,8 @@ class XiangChenOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind,
-                           self._laplacian_coef(pairs.re) * self._pair_weight(pairs))
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._pair_weight(pairs),
+                          self._laplacian_coef(pairs.re))
 
     def pressure_gradient(self, pairs, p, rho):
         p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
