@@ -151,6 +151,58 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
     return indptr, indices, rij, r
 
 
+@nb.njit(cache=True)
+def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
+    """:func:`_filter_2d` on one thread: one pass, each kept pair written at once into arrays the size
+    of the candidate list (returned as views of their first part). The same pairs to the bit in
+    0.62 of the time (the flagship's 4.1 l0 out of 49 candidates a particle: 0.80 against 1.30 ms,
+    medians of 15); the two passes are what lets the rows be filled in parallel."""
+    n = x.shape[0]
+    re2 = re * re
+    px, py = period[0], period[1]
+    size = cand_idx.shape[0]
+    indptr = np.empty(n + 1, dtype=np.int64)
+    indices, rij, r = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+    indptr[0] = 0
+    pos = 0
+    for i in range(n):
+        xi, yi = x[i, 0], x[i, 1]
+        for k in range(cand_ptr[i], cand_ptr[i + 1]):
+            j = cand_idx[k]
+            dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+            r2 = dx * dx + dy * dy
+            if r2 < re2:
+                indices[pos] = j
+                rij[pos, 0] = dx
+                rij[pos, 1] = dy
+                r[pos] = np.sqrt(r2)
+                pos += 1
+        indptr[i + 1] = pos
+    return indptr, indices[:pos], rij[:pos], r[:pos]
+
+
+@nb.njit(cache=True)
+def _subset_2d_serial(indptr, indices, rij, r, re):
+    """:func:`_subset_2d` on one thread, one pass as :func:`_filter_2d_serial`."""
+    n = indptr.shape[0] - 1
+    size = indices.shape[0]
+    out_ptr = np.empty(n + 1, dtype=np.int64)
+    out_idx, out_rij, out_r = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+    out_ptr[0] = 0
+    p = 0
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            rk = r[k]
+            if rk < re:
+                out_idx[p] = indices[k]
+                out_rij[p, 0] = rij[k, 0]
+                out_rij[p, 1] = rij[k, 1]
+                out_r[p] = rk
+                p += 1
+        out_ptr[i + 1] = p
+    return out_ptr, out_idx[:p], out_rij[:p], out_r[:p]
+
+
 @nb.njit(cache=True, parallel=True)
 def _cut_pointer(indptr, r, re):
     """The CSR row pointer of the pairs closer than re in a pair list of a larger radius."""
@@ -205,6 +257,8 @@ def _subset_2d(indptr, indices, rij, r, re, out_ptr):
 
 def _cut(pairs, re):
     """The pairs closer than re out of a CSR pair list (indptr, indices, rij, r) of a larger radius."""
+    if nb.get_num_threads() == 1 and pairs[2].shape[1] == 2:
+        return _subset_2d_serial(*pairs, re)
     fill = _subset_2d if pairs[2].shape[1] == 2 else _subset
     return fill(*pairs, re, _cut_pointer(pairs[0], pairs[3], re))
 
@@ -377,7 +431,11 @@ class NeighbourSearch:
         # streaming pass: measured 2.8 ms for 4.1 l0 and 0.75 ms for 3.1 out of it, on the flagship's
         # 3,256 particles, against 6.3 ms for one pass filling three lists)
         order = sorted(set(radii), reverse=True)
-        out = {order[0]: (_filter_2d if x.shape[1] == 2 else _filter)(x, order[0], *self._cand, period)}
+        if x.shape[1] == 2:
+            kernel = _filter_2d_serial if nb.get_num_threads() == 1 else _filter_2d
+        else:
+            kernel = _filter
+        out = {order[0]: kernel(x, order[0], *self._cand, period)}
         for bigger, re in zip(order, order[1:]):
             out[re] = _cut(out[bigger], re)
         return [out[re] for re in radii]

@@ -207,16 +207,19 @@ def test_a_period_shorter_than_three_cutoffs_is_refused():
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans())
 def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
-    """neighbours._filter_2d and _subset_2d (the 2D loops written out) return the general ones' pairs
-    exactly, with and without periodic axes."""
-    from mpsph.neighbours import _cut_pointer, _filter, _filter_2d, _subset, _subset_2d, build_candidates
+    """neighbours._filter_2d and _subset_2d (the 2D loops written out), and their one-pass serial forms,
+    return the general ones' pairs exactly, with and without periodic axes."""
+    from mpsph.neighbours import (_cut_pointer, _filter, _filter_2d, _filter_2d_serial, _subset, _subset_2d,
+                                  _subset_2d_serial, build_candidates)
     rng = np.random.default_rng(seed)
     x = rng.uniform(0.0, 1.0, (400, 2))
     period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
     cand = build_candidates(x, 0.12, period, np.zeros(2))
     big = _filter(x, 0.1, *cand, period)
-    for a, b in zip(big, _filter_2d(x, 0.1, *cand, period)):
-        assert a.dtype == b.dtype and np.array_equal(a, b)
+    for fast in (_filter_2d(x, 0.1, *cand, period), _filter_2d_serial(x, 0.1, *cand, period)):
+        for a, b in zip(big, fast):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
     ptr = _cut_pointer(big[0], big[3], 0.07)
-    for a, b in zip(_subset(*big, 0.07, ptr), _subset_2d(*big, 0.07, ptr)):
-        assert a.dtype == b.dtype and np.array_equal(a, b)
+    for fast in (_subset_2d(*big, 0.07, ptr), _subset_2d_serial(*big, 0.07)):
+        for a, b in zip(_subset(*big, 0.07, ptr), fast):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
