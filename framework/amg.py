@@ -27,7 +27,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import _inverse_diagonal, _renamed
+from .linalg import _as_csr, _inverse_diagonal, _renamed
 
 # pyamg's default coarsest size is 10 rows; 50 is what mpsph used with pyamg's own cycle.
 MAX_COARSE = 50
@@ -40,6 +40,21 @@ MAX_COARSE = 50
 # 10 flagship MPS systems at 48,654 unknowns. So rho is estimated by a power iteration in numba
 # (:func:`_spectral_radius`) handed to pyamg in place of its estimate during the set-up.
 SMOOTH = ("jacobi", {"omega": 4.0 / 3.0, "weighting": "diagonal"})
+
+# Strong connections: |a_ij| >= 0.25 max_k |a_ik| (pyamg's "classical" measure) instead of its default
+# (symmetric, theta = 0: every entry strong). With every entry of a wide stencil strong (the MPS
+# Laplacian at 4.1 l0 has 46 entries a row) the aggregates grew to 60 points: a weak coarse level.
+# One flagship pressure system per case, solved from the run's warm start (rtol 1e-8, threads as a
+# run of that size, medians of 5, set-up apart), default -> classical 0.25, CG iterations and ms:
+#                         unknowns   traditional_mps             isph
+#                           2,624    10 it 5.7 -> 7 it 3.8       10 it 3.3 -> 7 it 3.3
+#                           9,244    11 it 23.8 -> 7 it 18.1     11 it 11.9 -> 7 it 8.4
+#                          34,484    10 it 72.3 -> 7 it 74.6     12 it 57.2 -> 7 it 58.8
+#                          99,431    13 it 503-630 -> 8 it 320   22 it 340-360 -> 10 it 200-235
+# pyamg's symmetric measure with theta 0.03-0.07 did as well on both, but 0.1 took 93 iterations on
+# the MPS system (w(r)/n0 crosses 0.1 at the nearest neighbours): a threshold relative to each row's
+# largest entry does not depend on the kernel's scale.
+STRENGTH = ("classical", {"theta": 0.25})
 POWER_ITERATIONS = 30
 
 
@@ -76,14 +91,16 @@ def _spectral_radius(K, *args, **kwargs) -> float:
 
 
 def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
-    """pyamg's symmetric smoothed-aggregation set-up with :func:`_spectral_radius` for its estimate."""
+    """pyamg's symmetric smoothed-aggregation set-up with :func:`_spectral_radius` for its estimate and
+    ``STRENGTH`` for its strong connections."""
     import pyamg
     import pyamg.aggregation.smooth as smooth
 
     saved = smooth.approximate_spectral_radius
     smooth.approximate_spectral_radius = _spectral_radius
     try:
-        return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=max_coarse, smooth=SMOOTH)
+        return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", strength=STRENGTH, max_coarse=max_coarse,
+                                                 smooth=SMOOTH)
     finally:
         smooth.approximate_spectral_radius = saved
 
@@ -101,27 +118,24 @@ def _gauss_seidel(indptr, indices, data, dinv, b, x, first, last, step):
 
 
 @nb.njit(cache=True)
-def _presmooth_restrict(indptr, indices, data, dinv, b, x, res, rptr, ridx, rval, out):
+def _presmooth_restrict(indptr, indices, data, dinv, diag, b, x, res, rptr, ridx, rval, out):
     """x = one forward Gauss-Seidel sweep on A x = b from x = 0, res = b - A x, out = R res.
 
-    From zero the sweep reads only the entries left of the diagonal, and afterwards
-    b_i = sum_{j <= i} a_ij x_j, so res_i = -sum_{j > i} a_ij x_j: sweep and residual together read
-    every entry once (the residual alone would read them all again).
+    From zero the sweep reads only the entries left of the diagonal (at ``diag[i]`` in the sorted
+    row), and afterwards b_i = sum_{j <= i} a_ij x_j, so res_i = -sum_{j > i} a_ij x_j: sweep and
+    residual together read every entry once (the residual alone would read them all again; testing
+    j < i on every entry instead of splitting the row at its diagonal took twice as long).
     """
     n = b.shape[0]
     for i in range(n):
         s = b[i]
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            j = indices[k]
-            if j < i:
-                s -= data[k] * x[np.uint64(j)]
+        for k in range(np.uint64(indptr[i]), np.uint64(diag[i])):
+            s -= data[k] * x[np.uint64(indices[k])]
         x[i] = dinv[i] * s
     for i in range(n):
         s = 0.0
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            j = indices[k]
-            if j > i:
-                s -= data[k] * x[np.uint64(j)]
+        for k in range(np.uint64(diag[i] + 1), np.uint64(indptr[i + 1])):
+            s -= data[k] * x[np.uint64(indices[k])]
         res[i] = s
     for i in range(out.shape[0]):
         s = 0.0
@@ -131,7 +145,7 @@ def _presmooth_restrict(indptr, indices, data, dinv, b, x, res, rptr, ridx, rval
 
 
 @nb.njit(cache=True)
-def _vcycle(fptr, fidx, fval, fdinv, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv,
+def _vcycle(fptr, fidx, fval, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
             pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse, xs, bs, res):
     """z = M r, the V-cycle of the module docstring. Level 0 is the CSR (fptr, fidx, fval); level
     l >= 1 of size sizes[l] is the slice aoff[l]:, annz[l]: of (aptr, aidx, aval); P_l, R_l likewise;
@@ -154,12 +168,12 @@ def _vcycle(fptr, fidx, fval, fdinv, r, z, sizes, voff, aptr, aidx, aval, aoff, 
         r0, r1 = roff[lev], roff[lev] + nc + 1
         q0, q1 = rnnz[lev], rnnz[lev + 1]
         if lev == 0:
-            _presmooth_restrict(fptr, fidx, fval, fdinv, r, z, res[v:v + n], rptr[r0:r1], ridx[q0:q1],
+            _presmooth_restrict(fptr, fidx, fval, fdinv, fdiag, r, z, res[v:v + n], rptr[r0:r1], ridx[q0:q1],
                                 rval[q0:q1], bs[vc:vc + nc])
         else:
             a0, a1 = aoff[lev], aoff[lev] + n + 1
             m0, m1 = annz[lev], annz[lev + 1]
-            _presmooth_restrict(aptr[a0:a1], aidx[m0:m1], aval[m0:m1], dinv[v:v + n], bs[v:v + n], xs[v:v + n],
+            _presmooth_restrict(aptr[a0:a1], aidx[m0:m1], aval[m0:m1], dinv[v:v + n], diag[v:v + n], bs[v:v + n], xs[v:v + n],
                                 res[v:v + n], rptr[r0:r1], ridx[q0:q1], rval[q0:q1], bs[vc:vc + nc])
     # coarsest
     nc = sizes[L - 1]
@@ -190,8 +204,8 @@ def _vcycle(fptr, fidx, fval, fdinv, r, z, sizes, voff, aptr, aidx, aval, aoff, 
             _gauss_seidel(aptr[a0:a1], aidx[m0:m1], aval[m0:m1], dinv[v:v + n], bs[v:v + n], x, n - 1, -1, -1)
 
 
-def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, aidx, aval, aoff, annz, dinv,
-                pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse):
+def _amg_pcg_py(indptr, indices, data, fdinv, fdiag, b, x0, rtol, maxiter, sizes, voff, aptr, aidx, aval, aoff,
+                annz, dinv, diag, pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse):
     """CG for A x = b preconditioned by the V-cycle, from x0 (not modified): (x, iterations, converged).
 
     Stops when the recursively updated residual satisfies |r| <= rtol |b|, after ``maxiter``
@@ -209,7 +223,6 @@ def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, 
     xs = np.zeros(total)
     bs = np.zeros(total)
     res = np.zeros(total)
-    fdinv = _inverse_diagonal(indptr, indices, data)
     bb = 0.0
     for i in range(n):
         bb += b[i] * b[i]
@@ -226,7 +239,7 @@ def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, 
         rr += r[i] * r[i]
     if rr <= tol2:
         return x, 0, True
-    _vcycle(indptr, indices, data, fdinv, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv,
+    _vcycle(indptr, indices, data, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
             pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse, xs, bs, res)
     rz = 0.0
     for i in range(n):
@@ -256,7 +269,7 @@ def _amg_pcg_py(indptr, indices, data, b, x0, rtol, maxiter, sizes, voff, aptr, 
             return x, it, True
         if not np.isfinite(rr):
             return x, it, False
-        _vcycle(indptr, indices, data, fdinv, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv,
+        _vcycle(indptr, indices, data, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
                 pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse, xs, bs, res)
         rz_new = 0.0
         for i in range(n):
@@ -320,11 +333,14 @@ class Hierarchy:
         a = _stack([sp.csr_matrix((1, 1))] + mids)
         self._a = a
         self._dinv = np.zeros(self.voff[-1])
+        self._diag = np.zeros(self.voff[-1], dtype=np.int64)  # each row's diagonal entry, in its level's CSR
         for lev, M in enumerate(mids, start=1):
-            d = M.diagonal()
-            if not np.all(d > 0):
-                raise ValueError("AMG coarse level with a non-positive diagonal (the matrix is not SPD)")
-            self._dinv[self.voff[lev]:self.voff[lev + 1]] = 1.0 / d
+            try:
+                d, at = _inverse_diagonal(M.indptr, M.indices, M.data)
+            except ValueError:
+                raise ValueError("AMG coarse level with a non-positive diagonal (the matrix is not SPD)") from None
+            self._dinv[self.voff[lev]:self.voff[lev + 1]] = d
+            self._diag[self.voff[lev]:self.voff[lev + 1]] = at
         self._p = _stack(Ps)
         self._r = _stack([P.T.tocsr() for P in Ps])
         self._coarse = _pinvh(levels_A[-1].toarray())
@@ -334,27 +350,31 @@ class Hierarchy:
         aptr, aidx, aval, aoff, annz = self._a
         pptr, pidx, pval, poff, pnnz = self._p
         rptr, ridx, rval, roff, rnnz = self._r
-        return (self.sizes, self.voff, aptr, aidx, aval, aoff, annz, self._dinv, pptr, pidx, pval, poff, pnnz,
+        return (self.sizes, self.voff, aptr, aidx, aval, aoff, annz, self._dinv, self._diag, pptr, pidx, pval, poff, pnnz,
                 rptr, ridx, rval, roff, rnnz, self._coarse)
 
     def precondition(self, A: sp.csr_matrix, r: np.ndarray) -> np.ndarray:
         """z = M r, one V-cycle with A (the current matrix, of the build's size) on the finest level."""
-        self._check(A)
+        A = self._check(A)
         z = np.empty(self.n)
         xs, bs, res = np.zeros(self.voff[-1]), np.zeros(self.voff[-1]), np.zeros(self.voff[-1])
-        fdinv = _inverse_diagonal(A.indptr, A.indices, A.data)
-        _vcycle(A.indptr, A.indices, A.data, fdinv, np.ascontiguousarray(r, dtype=np.float64), z, *self._args(),
-                xs, bs, res)
+        fdinv, fdiag = _inverse_diagonal(A.indptr, A.indices, A.data)
+        _vcycle(A.indptr, A.indices, A.data, fdinv, fdiag, np.ascontiguousarray(r, dtype=np.float64), z,
+                *self._args(), xs, bs, res)
         return z
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, rtol: float, maxiter: int,
               parallel: bool = False):
         """CG on A x = b preconditioned by the V-cycle: (x, iterations, converged)."""
-        self._check(A)
+        A = self._check(A)
         pcg = _amg_pcg_parallel if parallel else _amg_pcg_serial
-        x, iterations, converged = pcg(A.indptr, A.indices, A.data, b, x0, float(rtol), int(maxiter), *self._args())
+        fdinv, fdiag = _inverse_diagonal(A.indptr, A.indices, A.data)
+        x, iterations, converged = pcg(A.indptr, A.indices, A.data, fdinv, fdiag, b, x0, float(rtol), int(maxiter),
+                                       *self._args())
         return x, int(iterations), bool(converged)
 
-    def _check(self, A) -> None:
+    def _check(self, A) -> sp.csr_matrix:
+        """A as the smoother needs it (canonical float64 CSR, :func:`mpsph.linalg._as_csr`), of the build's size."""
         if A.shape != (self.n, self.n):
             raise ValueError(f"matrix of shape {A.shape} for an AMG hierarchy of size {self.n}")
+        return _as_csr(A, self.n)

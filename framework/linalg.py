@@ -70,19 +70,27 @@ def _spmv(indptr, indices, data, x, out):
 
 @nb.njit(cache=True)
 def _inverse_diagonal(indptr, indices, data):
-    """1 / diag(A) (duplicate diagonal entries summed); raises if a diagonal entry is not > 0 (an SPD
-    matrix has them): the Jacobi preconditioner, and the finest-level smoother of mpsph.amg."""
+    """(1 / diag(A), the position of each row's diagonal entry) for A in canonical CSR (each row's
+    columns ascending, none twice: :func:`_as_csr` makes it so), the entry found by bisection instead
+    of a scan of the row (8.7 ms -> a fraction on a 99,431-row pressure matrix of 4.6 million
+    entries). Raises if a diagonal entry is missing or not > 0 (an SPD matrix has them): the Jacobi
+    preconditioner, and the smoother of mpsph.amg, whose sweeps split each row at the diagonal."""
     n = indptr.shape[0] - 1
-    d = np.zeros(n)
+    d = np.empty(n)
+    at = np.empty(n, dtype=np.int64)
     for i in range(n):
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            if indices[k] == i:
-                d[i] += data[k]
-    for i in range(n):
-        if not d[i] > 0.0:
+        lo, hi = indptr[i], indptr[i + 1]
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if indices[mid] < i:
+                lo = mid + 1
+            else:
+                hi = mid
+        if not (lo < indptr[i + 1] and indices[lo] == i and data[lo] > 0.0):
             raise ValueError("Jacobi and AMG preconditioning need a positive diagonal (the matrix is not SPD)")
-        d[i] = 1.0 / d[i]
-    return d
+        d[i] = 1.0 / data[lo]
+        at[i] = lo
+    return d, at
 
 
 def _pcg_py(indptr, indices, data, dinv, b, x0, rtol, maxiter):
@@ -165,7 +173,9 @@ _pcg_parallel = nb.njit(cache=True, parallel=True)(_renamed(_pcg_py, "_pcg_paral
 def _pcg_jacobi(indptr, indices, data, b, x0, rtol, maxiter, parallel=False):
     """Jacobi-preconditioned CG for the CSR matrix (indptr, indices, data): (x, iterations, converged)."""
     pcg = _pcg_parallel if parallel else _pcg_serial
-    return pcg(indptr, indices, data, _inverse_diagonal(indptr, indices, data), b, x0, rtol, maxiter)
+    n = indptr.shape[0] - 1
+    A = _as_csr(sp.csr_matrix((data, indices, indptr), shape=(n, n)), n)
+    return pcg(A.indptr, A.indices, A.data, _inverse_diagonal(A.indptr, A.indices, A.data)[0], b, x0, rtol, maxiter)
 
 
 @nb.njit(cache=True)
@@ -239,11 +249,15 @@ def _prepare(b, x0):
 
 
 def _as_csr(A, n: int) -> sp.csr_matrix:
-    """A as float64 CSR, checked to be n x n (the numba kernels do not bounds-check)."""
+    """A as float64 CSR in canonical form (rows sorted, no entry twice: a copy if it was not), checked
+    to be n x n (the numba kernels do not bounds-check)."""
     if not sp.issparse(A) or A.format != "csr":
         A = sp.csr_matrix(A)
     if A.data.dtype != np.float64:
         A = A.astype(np.float64)
+    if not A.has_canonical_format:
+        A = A.copy()
+        A.sum_duplicates()
     if A.shape != (n, n):
         raise ValueError(f"matrix of shape {A.shape} for a right-hand side of length {n}")
     return A
@@ -252,7 +266,7 @@ def _as_csr(A, n: int) -> sp.csr_matrix:
 def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
     """CG in numba: Jacobi-preconditioned ("jacobi") or unpreconditioned ("none")."""
     args = (A.indptr, A.indices, A.data)
-    dinv = _inverse_diagonal(*args) if kind == "jacobi" else np.ones(b.shape[0])
+    dinv = _inverse_diagonal(*args)[0] if kind == "jacobi" else np.ones(b.shape[0])
     pcg = _pcg_parallel if _parallel(A) else _pcg_serial
     x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))
     residual = _relative_residual(*args, b, x)
@@ -466,4 +480,7 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     m = rowptr.shape[0] - 1
     A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
     A.sort_indices()  # a no-op (a check) when the neighbour lists were sorted
+    # no column twice either (a pair list holds each neighbour once, the diagonal is placed once):
+    # canonical, which the solvers would otherwise check
+    A.has_canonical_format = True
     return A
