@@ -15,11 +15,14 @@ definite whenever A_l and A_L^+ are (the smoothed part is M_GS^-T (D) M_GS^-1 wi
 the coarse part adds a positive semi-definite term), so CG may use it. The finest level smooths the
 *current* matrix while P_l and the coarse matrices come from the matrix of the build: M stays SPD for
 any SPD current matrix of the same size, and only its quality drifts as the system changes, which is
-what lets ``mpsph.linalg.SPDSolver`` keep a hierarchy over many time steps. The CG loop
-(``_amg_pcg_*``, called by :meth:`Hierarchy.solve`) is in numba too, so an iteration makes no
-Python call. On 30 consecutive flagship pressure systems at 48,654 and 99,431 unknowns (two numba
-threads, set-up included) a solve takes 0.33-0.42 of the time of SciPy's CG with pyamg's Python
-cycle, in 13-17 CG iterations against 8-13 (``studies/benchmarks/bench_solver.py``).
+what lets ``mpsph.linalg.SPDSolver`` keep a hierarchy over many time steps. The finest level's
+sweeps read a single-precision copy of the current matrix (:func:`_smoother`): M is then the
+V-cycle of that rounded matrix, still symmetric positive definite. The CG loop (``_amg_pcg_*``,
+called by :meth:`Hierarchy.solve`) is in numba too, so an iteration makes no Python call. On 30
+consecutive flagship pressure systems at 48,654 and 99,431 unknowns (two numba threads, set-up
+included) a solve took 0.33-0.42 of the time of SciPy's CG with pyamg's Python cycle, in 13-17 CG
+iterations against 8-13 (``studies/benchmarks/bench_solver.py``), before the strong connections
+were thinned (``STRENGTH``: 8 iterations at 99,431 unknowns for traditional MPS, 10 for ISPH).
 """
 from __future__ import annotations
 
@@ -204,9 +207,10 @@ def _vcycle(fptr, fidx, fval, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval,
             _gauss_seidel(aptr[a0:a1], aidx[m0:m1], aval[m0:m1], dinv[v:v + n], bs[v:v + n], x, n - 1, -1, -1)
 
 
-def _amg_pcg_py(indptr, indices, data, fdinv, fdiag, b, x0, rtol, maxiter, sizes, voff, aptr, aidx, aval, aoff,
+def _amg_pcg_py(indptr, indices, data, sval, fdinv, fdiag, b, x0, rtol, maxiter, sizes, voff, aptr, aidx, aval, aoff,
                 annz, dinv, diag, pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse):
     """CG for A x = b preconditioned by the V-cycle, from x0 (not modified): (x, iterations, converged).
+    (sval, fdinv, fdiag) is the matrix the finest level's sweeps smooth (:func:`_smoother`).
 
     Stops when the recursively updated residual satisfies |r| <= rtol |b|, after ``maxiter``
     iterations, or on breakdown (p.Ap <= 0 or r.z <= 0 or not finite). Only the CG matrix-vector
@@ -239,7 +243,7 @@ def _amg_pcg_py(indptr, indices, data, fdinv, fdiag, b, x0, rtol, maxiter, sizes
         rr += r[i] * r[i]
     if rr <= tol2:
         return x, 0, True
-    _vcycle(indptr, indices, data, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
+    _vcycle(indptr, indices, sval, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
             pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse, xs, bs, res)
     rz = 0.0
     for i in range(n):
@@ -269,7 +273,7 @@ def _amg_pcg_py(indptr, indices, data, fdinv, fdiag, b, x0, rtol, maxiter, sizes
             return x, it, True
         if not np.isfinite(rr):
             return x, it, False
-        _vcycle(indptr, indices, data, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
+        _vcycle(indptr, indices, sval, fdinv, fdiag, r, z, sizes, voff, aptr, aidx, aval, aoff, annz, dinv, diag,
                 pptr, pidx, pval, poff, pnnz, rptr, ridx, rval, roff, rnnz, coarse, xs, bs, res)
         rz_new = 0.0
         for i in range(n):
@@ -279,6 +283,32 @@ def _amg_pcg_py(indptr, indices, data, fdinv, fdiag, b, x0, rtol, maxiter, sizes
         for i in range(n):
             p[i] = z[i] + beta * p[i]
     return x, maxiter, False
+
+
+@nb.njit(cache=True)
+def _single(a):
+    """a in single precision, or None if an entry is beyond 1e30 in magnitude (or not finite)."""
+    out = np.empty(a.shape[0], dtype=np.float32)
+    for k in range(a.shape[0]):
+        if not abs(a[k]) <= 1e30:
+            return None
+        out[k] = a[k]
+    return out
+
+
+def _smoother(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(values, 1 / diagonal, diagonal positions) of the matrix the finest level's Gauss-Seidel sweeps
+    smooth: A rounded to single precision. The sweeps are bound by memory at scale and read 8 bytes an
+    entry instead of 12: on a 99,431-row MPS pressure matrix (4.6 million entries) a V-cycle took
+    28-31 ms against 37-38 (the copy: one pass, once per solve). The preconditioner is the V-cycle of
+    the rounded matrix (symmetric, within 6e-8 of A, its own diagonal in both sweeps), so it stays
+    symmetric positive definite; CG itself, its products and residuals, stays in double precision
+    and meets the same tolerance on A. A matrix with an entry beyond 1e30 is smoothed as it is."""
+    dinv, at = _inverse_diagonal(A.indptr, A.indices, A.data)
+    single = _single(A.data)
+    if single is None or not np.all(single[at] > 0):
+        return A.data, dinv, at
+    return single, 1.0 / single[at].astype(np.float64), at
 
 
 _amg_pcg_serial = nb.njit(cache=True)(_renamed(_amg_pcg_py, "_amg_pcg_serial"))
@@ -358,8 +388,8 @@ class Hierarchy:
         A = self._check(A)
         z = np.empty(self.n)
         xs, bs, res = np.zeros(self.voff[-1]), np.zeros(self.voff[-1]), np.zeros(self.voff[-1])
-        fdinv, fdiag = _inverse_diagonal(A.indptr, A.indices, A.data)
-        _vcycle(A.indptr, A.indices, A.data, fdinv, fdiag, np.ascontiguousarray(r, dtype=np.float64), z,
+        sval, sdinv, sdiag = _smoother(A)
+        _vcycle(A.indptr, A.indices, sval, sdinv, sdiag, np.ascontiguousarray(r, dtype=np.float64), z,
                 *self._args(), xs, bs, res)
         return z
 
@@ -368,8 +398,7 @@ class Hierarchy:
         """CG on A x = b preconditioned by the V-cycle: (x, iterations, converged)."""
         A = self._check(A)
         pcg = _amg_pcg_parallel if parallel else _amg_pcg_serial
-        fdinv, fdiag = _inverse_diagonal(A.indptr, A.indices, A.data)
-        x, iterations, converged = pcg(A.indptr, A.indices, A.data, fdinv, fdiag, b, x0, float(rtol), int(maxiter),
+        x, iterations, converged = pcg(A.indptr, A.indices, A.data, *_smoother(A), b, x0, float(rtol), int(maxiter),
                                        *self._args())
         return x, int(iterations), bool(converged)
 
