@@ -411,16 +411,16 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
     return rowptr, cols[:pos], vals[:pos]
 
 
-@nb.njit(cache=True)
-def _pairwise_csr_any(indptr, indices, coef, row_of, fixed, diag_extra):
-    """CSR arrays of A (see :func:`pairwise_matrix`) for rows numbered in any order: two passes."""
+def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
+    """CSR arrays of A (see :func:`pairwise_matrix`) for rows numbered in any order: a counting pass and
+    a filling pass, each over the rows in parallel in the parallel build."""
     n = indptr.shape[0] - 1
     m = 0
     for i in range(n):
         if row_of[i] >= 0:
             m += 1
     rowptr = np.zeros(m + 1, dtype=np.int64)
-    for i in range(n):
+    for i in nb.prange(n):
         row = row_of[i]
         if row < 0:
             continue
@@ -435,7 +435,7 @@ def _pairwise_csr_any(indptr, indices, coef, row_of, fixed, diag_extra):
         rowptr[r + 1] += rowptr[r]
     cols = np.empty(rowptr[m], dtype=np.int64)
     vals = np.empty(rowptr[m])
-    for i in range(n):
+    for i in nb.prange(n):
         row = row_of[i]
         if row < 0:
             continue
@@ -468,6 +468,12 @@ def _pairwise_csr_any(indptr, indices, coef, row_of, fixed, diag_extra):
     return rowptr, cols, vals
 
 
+# as the CG kernels: a serial and a parallel build of one body (the serial one-pass assembly calls
+# the serial one for rows in another order)
+_pairwise_csr_any = nb.njit(cache=True)(_renamed(_pairwise_csr_two_pass, "_pairwise_csr_any"))
+_pairwise_csr_parallel = nb.njit(cache=True, parallel=True)(_renamed(_pairwise_csr_two_pass, "_pairwise_csr_parallel"))
+
+
 def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp.csr_matrix:
     """The SPD matrix of a pairwise-difference operator, sum_j c_ij (phi_j - phi_i), negated.
 
@@ -476,7 +482,10 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     row and its column is dropped from the other rows, so A stays symmetric and keeps one size.
     Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped.
     """
-    rowptr, cols, vals = _pairwise_csr(indptr, indices, coef, row_of, fixed, float(diagonal))
+    # one pass on one thread; on more, from PARALLEL_NNZ pairs, two passes over the rows in parallel
+    parallel = nb.get_num_threads() > 1 and indices.shape[0] >= PARALLEL_NNZ
+    rowptr, cols, vals = (_pairwise_csr_parallel if parallel else _pairwise_csr)(indptr, indices, coef, row_of, fixed,
+                                                                                 float(diagonal))
     m = rowptr.shape[0] - 1
     A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
     A.sort_indices()  # a no-op (a check) when the neighbour lists were sorted

@@ -200,10 +200,33 @@ def _gradient_nd(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
     return out
 
 
-@nb.njit(cache=True, parallel=True)
 def pair_divergence(indptr, indices, rij, f, kind, u):
     """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (f as in
     :func:`pair_gradient`)."""
+    return (_divergence_2d if rij.shape[1] == 2 else _divergence_nd)(indptr, indices, rij, f, kind, u)
+
+
+@nb.njit(cache=True, parallel=True)
+def _divergence_2d(indptr, indices, rij, f, kind, u):
+    """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros(n)
+    for i in nb.prange(n):
+        if kind[i] == 2:
+            continue
+        ux, uy = u[i, 0], u[i, 1]
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if kind[j] == 2:
+                continue
+            s += f[k] * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
+        out[i] = s
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _divergence_nd(indptr, indices, rij, f, kind, u):
     n, d = indptr.shape[0] - 1, rij.shape[1]
     out = np.zeros(n)
     for i in nb.prange(n):

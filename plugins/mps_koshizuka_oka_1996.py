@@ -64,12 +64,11 @@ from mpsph.linalg import SPDSolver, pairwise_matrix
 DUMMY, FLUID = mpsph.DUMMY, mpsph.FLUID
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _mps_weight(r, re):
-    w = np.zeros_like(r)
-    for k in range(r.size):
-        if 0.0 < r[k] < re:
-            w[k] = re / r[k] - 1.0
+    w = np.empty_like(r)
+    for k in nb.prange(r.size):
+        w[k] = re / r[k] - 1.0 if 0.0 < r[k] < re else 0.0
     return w
 
 

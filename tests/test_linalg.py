@@ -326,6 +326,10 @@ def test_pairwise_matrix_is_its_definition(order):
     rows = np.flatnonzero(has_row)
     row_of[rows] = np.arange(rows.size) if order == "particle" else rng.permutation(rows.size)
     A = linalg.pairwise_matrix(indptr, j, c, row_of, fixed, 0.25).toarray()
+    # the parallel two-pass build (taken on several threads for large systems) gives the same arrays
+    one = linalg._pairwise_csr(indptr, j, c, row_of, fixed, 0.25)
+    for a, b in zip(one, linalg._pairwise_csr_parallel(indptr, j, c, row_of, fixed, 0.25)):
+        np.testing.assert_array_equal(a, b)
     want = np.zeros((rows.size, rows.size))
     for a in rows:
         ra = row_of[a]
