@@ -181,6 +181,20 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     return indptr, indices[:pos], rij[:pos], r[:pos]
 
 
+@nb.njit(cache=True, inline="always")
+def _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r):
+    """Copy the pairs of row i closer than re to the output from position p on; returns the next position."""
+    for k in range(indptr[i], indptr[i + 1]):
+        rk = r[k]
+        if rk < re:
+            out_idx[p] = indices[k]
+            out_rij[p, 0] = rij[k, 0]
+            out_rij[p, 1] = rij[k, 1]
+            out_r[p] = rk
+            p += 1
+    return p
+
+
 @nb.njit(cache=True)
 def _subset_2d_serial(indptr, indices, rij, r, re):
     """:func:`_subset_2d` on one thread, one pass as :func:`_filter_2d_serial`."""
@@ -191,14 +205,7 @@ def _subset_2d_serial(indptr, indices, rij, r, re):
     out_ptr[0] = 0
     p = 0
     for i in range(n):
-        for k in range(indptr[i], indptr[i + 1]):
-            rk = r[k]
-            if rk < re:
-                out_idx[p] = indices[k]
-                out_rij[p, 0] = rij[k, 0]
-                out_rij[p, 1] = rij[k, 1]
-                out_r[p] = rk
-                p += 1
+        p = _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r)
         out_ptr[i + 1] = p
     return out_ptr, out_idx[:p], out_rij[:p], out_r[:p]
 
@@ -243,15 +250,7 @@ def _subset_2d(indptr, indices, rij, r, re, out_ptr):
     n = indptr.shape[0] - 1
     out_idx, out_rij, out_r = _empty_pairs(out_ptr, 2)
     for i in nb.prange(n):
-        p = out_ptr[i]
-        for k in range(indptr[i], indptr[i + 1]):
-            rk = r[k]
-            if rk < re:
-                out_idx[p] = indices[k]
-                out_rij[p, 0] = rij[k, 0]
-                out_rij[p, 1] = rij[k, 1]
-                out_r[p] = rk
-                p += 1
+        _copy_row_2d(indptr, indices, rij, r, re, i, out_ptr[i], out_idx, out_rij, out_r)
     return out_ptr, out_idx, out_rij, out_r
 
 
