@@ -152,6 +152,14 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
 
 
 @nb.njit(cache=True)
+def _pairs_up_to(n, size):
+    """Uninitialised 2D pair arrays (indptr with indptr[0] = 0, indices, rij, r) for n rows and up to size pairs."""
+    indptr = np.empty(n + 1, dtype=np.int64)
+    indptr[0] = 0
+    return indptr, np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+
+
+@nb.njit(cache=True)
 def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     """:func:`_filter_2d` on one thread: one pass, each kept pair written at once into arrays the size
     of the candidate list (returned as views of their first part). The same pairs to the bit in
@@ -160,10 +168,7 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     n = x.shape[0]
     re2 = re * re
     px, py = period[0], period[1]
-    size = cand_idx.shape[0]
-    indptr = np.empty(n + 1, dtype=np.int64)
-    indices, rij, r = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
-    indptr[0] = 0
+    indptr, indices, rij, r = _pairs_up_to(n, cand_idx.shape[0])
     pos = 0
     for i in range(n):
         xi, yi = x[i, 0], x[i, 1]
@@ -199,10 +204,7 @@ def _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r):
 def _subset_2d_serial(indptr, indices, rij, r, re):
     """:func:`_subset_2d` on one thread, one pass as :func:`_filter_2d_serial`."""
     n = indptr.shape[0] - 1
-    size = indices.shape[0]
-    out_ptr = np.empty(n + 1, dtype=np.int64)
-    out_idx, out_rij, out_r = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
-    out_ptr[0] = 0
+    out_ptr, out_idx, out_rij, out_r = _pairs_up_to(n, indices.shape[0])
     p = 0
     for i in range(n):
         p = _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r)
