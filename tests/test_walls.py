@@ -118,3 +118,31 @@ def test_kept_search_gives_what_a_fresh_one_gives(moving):
         x += step
         np.testing.assert_array_equal(kept(x, u, kind, s), ghost_velocities(x, u, kind, s, L0, np.zeros(2), np.zeros(2)))
     assert 1 < kept.builds < 40 if not moving else kept.builds == 40
+
+
+def test_ghosts_in_3d_are_the_module_docstring_formula():
+    """In 3D (the kernel's third axis), GhostVelocities gives u_w - (d/delta)(u~(s + delta n) - u_w) with
+    u~ the Shepard average of :func:`shepard_average` at the mirror points: to round-off (another
+    summation order), on a box of fluid with random velocities in a container of 4 layers."""
+    from mpsph.walls import shepard_average
+
+    l0 = 0.02
+    xw, kw = container([0.0, 0.0, 0.0], [0.2, 0.2, 0.2], l0, 3, 1)
+    xf = lattice([0.0, 0.0, 0.0], [0.2, 0.2, 0.2], l0)
+    x = np.vstack([xf, xw])
+    kind = np.concatenate([np.full(len(xf), FLUID), kw]).astype(np.int8)
+    s = box_surface(x, kind, [0.0, 0.0, 0.0], [0.2, 0.2, 1.0])
+    u = np.random.default_rng(0).normal(size=x.shape)
+    u[kind != FLUID] = 0.0
+    got = GhostVelocities(l0, np.zeros(3), np.zeros(3))(x, u, kind, s)
+    solid, fluid = np.flatnonzero(kind != FLUID), kind == FLUID
+    gap = s[solid] - x[solid]
+    d = np.linalg.norm(gap, axis=1)
+    behind = d > 1e-9 * l0
+    n = np.zeros_like(gap)
+    n[behind] = gap[behind] / d[behind, None]
+    delta = np.maximum(d, 0.5 * l0)
+    ut, near = shepard_average(s[solid] + delta[:, None] * n, x[fluid], u[fluid], 1.5 * l0, np.zeros(3), np.zeros(3))
+    want = u.copy()
+    want[solid] = u[solid] - np.where(behind & near, d / delta, 0.0)[:, None] * (ut - u[solid])
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-14 * np.abs(want).max())
