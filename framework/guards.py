@@ -159,17 +159,15 @@ def _deviations(indptr, indices, w, u, interior, out):
 
 
 @nb.njit(cache=True)
-def _wall_depths(indptr, indices, r, fluid, slot, x, surface, solid, normal, l0, limit):
-    """For each fluid particle, its nearest solid particle j (``slot[j]`` >= 0: its row in ``solid``
-    and ``normal``) within 1.5 l0 among its pairs: (the largest depth (s_j - x_i) . n_j / l0 over them,
-    -inf if none is near; how many are deeper than ``limit`` inside the lattice cell of j)."""
+def _wall_depths(fluid, found, slot, x, surface, solid, normal, l0, limit):
+    """For each fluid particle fluid[k] with a nearest solid particle j = found[k] >= 0
+    (:func:`mpsph.pairwise.nearest_among`; ``slot[j]``: its row in ``solid`` and ``normal``): (the
+    largest depth (s_j - x_i) . n_j / l0 over them, -inf if none has one; how many are deeper than
+    ``limit`` inside the lattice cell of j)."""
     d = x.shape[1]
     deepest, hits = -np.inf, 0
-    for i in fluid:
-        best, j = 1.5 * l0, -1
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            if r[k] < best and slot[np.uint64(indices[k])] >= 0:
-                best, j = r[k], indices[k]
+    for k in range(fluid.shape[0]):
+        i, j = fluid[k], found[k]
         if j < 0:
             continue
         m = slot[j]
@@ -263,6 +261,7 @@ class Guards:
             self._walls = np.flatnonzero(ok)[keep], normal[keep] / length[keep, None]
             self._wall_slot = np.full(st.n, -1, dtype=np.int64)  # particle -> its row in self._walls
             self._wall_slot[self._walls[0]] = np.arange(self._walls[0].size)
+            self._is_wall = self._wall_slot >= 0
             self._tree = None if sim.moving_walls else cKDTree(st.x[self._walls[0]])
 
     # ------------------------------------------------------------------ measures
@@ -341,14 +340,14 @@ class Guards:
         fluid = self._fluid_index
         pairs = sim.ctx.pairs("operators")  # the density check's pairs at these positions
         if pairs.re >= 1.5 * l0:  # the nearest solid particle within 1.5 l0 is among the pairs
-            deepest, hits = _wall_depths(pairs.indptr, pairs.indices, pairs.r, fluid, self._wall_slot, st.x,
-                                         sim.surface, index, normal, l0, self.settings.wall_penetration)
+            found = nearest_among(pairs.indptr, pairs.indices, pairs.r, fluid, self._is_wall, 1.5 * l0)
+            deepest, hits = _wall_depths(fluid, found, self._wall_slot, st.x, sim.surface, index, normal, l0,
+                                         self.settings.wall_penetration)
             if np.isfinite(deepest):
                 self._note("wall_penetration", deepest)
             if hits == 0:
                 return
-            # a candidate: the same measures again, to describe it (and to look beside its solid particle)
-            found = nearest_among(pairs.indptr, pairs.indices, pairs.r, fluid, self._wall_slot >= 0, 1.5 * l0)
+            # a candidate: the same measures in NumPy, to describe it (and to look beside its solid particle)
             near = found >= 0
             j = self._wall_slot[found[near]]
         else:

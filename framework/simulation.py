@@ -309,8 +309,7 @@ class Simulation:
     def limits(self) -> dict[str, float]:
         """The stability limits (s) at the present state: advection, viscous (explicit steps), acceleration."""
         st = self.state
-        mu = st.mu if isinstance(st.mu, np.ndarray) and st.mu.shape == (st.n,) else np.full(st.n, st.mu, dtype=float)
-        u2, mu_max = _fluid_maxima(st.u, mu, st.kind == FLUID)
+        u2, mu_max = _fluid_maxima(st.u, st.mu, st.kind == FLUID)
         umax = float(np.sqrt(u2))
         out = {"advection": self.scene.l0 / umax if umax > 0 else np.inf}
         if np.isfinite(self._viscous_unit):

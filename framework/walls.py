@@ -51,6 +51,15 @@ def viscous_kinds(kind: np.ndarray, treatment: str) -> np.ndarray:
     return kind
 
 
+@nb.njit(cache=True, inline="always")
+def _spline_shape(q):
+    """The cubic-spline shape at q = r / h (support 2 h), unnormalised: 1 at q = 0, 0 from q = 2 on."""
+    if q < 1.0:
+        return 1.0 - 1.5 * q * q + 0.75 * q * q * q
+    t = 2.0 - q
+    return 0.25 * t * t * t if q < 2.0 else 0.0
+
+
 @nb.njit(cache=True)
 def _shepard_sum(indptr, indices, dist, values, support):
     """sum_j w_j v_j / sum_j w_j per point, w the cubic-spline shape of support radius ``support``."""
@@ -59,8 +68,7 @@ def _shepard_sum(indptr, indices, dist, values, support):
     total = np.zeros(m)
     for i in range(m):
         for p in range(indptr[i], indptr[i + 1]):
-            q = dist[p] / (0.5 * support)
-            w = 1.0 - 1.5 * q * q + 0.75 * q * q * q if q < 1.0 else 0.25 * (2.0 - q) ** 3
+            w = _spline_shape(dist[p] / (0.5 * support))
             total[i] += w
             for a in range(k):
                 out[i, a] += w * values[indices[p], a]
@@ -103,12 +111,7 @@ def _mirror(points, x, u, cand_ptr, cand_idx, support, period, solid, ratio, out
                 dz = _image(x[j, 2] - zk, pz)
                 r2 += dz * dz
             if r2 < s2:
-                q = np.sqrt(r2) * inv
-                if q < 1.0:
-                    w = 1.0 - 1.5 * q * q + 0.75 * q * q * q
-                else:
-                    t = 2.0 - q
-                    w = 0.25 * t * t * t
+                w = _spline_shape(np.sqrt(r2) * inv)
                 total += w
                 sx += w * u[j, 0]
                 sy += w * u[j, 1]
