@@ -353,6 +353,35 @@ class SPDSolver:
         self.builds += 1
 
 
+@nb.njit(cache=True, inline="always")
+def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals):
+    """Write row ``row`` of A (particle i, not fixed) from position pos on: -c_ij at column col[j] for
+    every neighbour j with a column (col[j] >= 0) and c_ij != 0, and the diagonal diag_extra + sum_j c_ij
+    where it belongs among them (with ascending neighbour indices, as the neighbour search gives them,
+    the row comes out sorted). Returns the position after the row."""
+    at = -1
+    diag = diag_extra
+    for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+        c = coef[k]
+        if c == 0.0:
+            continue
+        diag += c
+        cj = col[np.uint64(indices[k])]
+        if cj >= 0:
+            if at < 0 and cj > row:
+                at = pos
+                pos += 1
+            cols[pos] = cj
+            vals[pos] = -c
+            pos += 1
+    if at < 0:
+        at = pos
+        pos += 1
+    cols[at] = row
+    vals[at] = diag
+    return pos
+
+
 @nb.njit(cache=True)
 def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
     """CSR arrays of A (see :func:`pairwise_matrix`). When the rows are numbered in particle order (as
@@ -383,30 +412,8 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
             cols[pos] = row
             vals[pos] = 1.0
             pos += 1
-            rowptr[row + 1] = pos
-            continue
-        # the diagonal goes where it belongs among the columns: with ascending neighbour indices (as
-        # the neighbour search gives them) every row comes out sorted
-        at = -1
-        diag = diag_extra
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            c = coef[k]
-            if c == 0.0:
-                continue
-            diag += c
-            cj = col[np.uint64(indices[k])]
-            if cj >= 0:
-                if at < 0 and cj > row:
-                    at = pos
-                    pos += 1
-                cols[pos] = cj
-                vals[pos] = -c
-                pos += 1
-        if at < 0:
-            at = pos
-            pos += 1
-        cols[at] = row
-        vals[at] = diag
+        else:
+            pos = _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
         rowptr[row + 1] = pos
     return rowptr, cols[:pos], vals[:pos]
 
@@ -416,9 +423,12 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
     a filling pass, each over the rows in parallel in the parallel build."""
     n = indptr.shape[0] - 1
     m = 0
+    col = np.empty(n, dtype=np.int64)  # as in _pairwise_csr
     for i in range(n):
-        if row_of[i] >= 0:
+        r = row_of[i]
+        if r >= 0:
             m += 1
+        col[i] = r if (r >= 0 and not fixed[i]) else -1
     rowptr = np.zeros(m + 1, dtype=np.int64)
     for i in nb.prange(n):
         row = row_of[i]
@@ -427,8 +437,7 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         cnt = 1
         if not fixed[i]:
             for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if coef[k] != 0.0 and row_of[j] >= 0 and not fixed[j]:
+                if coef[k] != 0.0 and col[indices[k]] >= 0:
                     cnt += 1
         rowptr[row + 1] = cnt
     for r in range(m):
@@ -442,29 +451,8 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         if fixed[i]:
             cols[rowptr[row]] = row
             vals[rowptr[row]] = 1.0
-            continue
-        # the diagonal goes where it belongs among the columns: with ascending neighbour indices (as
-        # the neighbour search gives them) every row comes out sorted
-        pos = rowptr[row]
-        at = -1
-        diag = diag_extra
-        for k in range(indptr[i], indptr[i + 1]):
-            c = coef[k]
-            if c == 0.0:
-                continue
-            diag += c
-            j = indices[k]
-            if row_of[j] >= 0 and not fixed[j]:
-                if at < 0 and row_of[j] > row:
-                    at = pos
-                    pos += 1
-                cols[pos] = row_of[j]
-                vals[pos] = -c
-                pos += 1
-        if at < 0:
-            at = pos
-        cols[at] = row
-        vals[at] = diag
+        else:
+            _matrix_row(indptr, indices, coef, col, i, row, rowptr[row], diag_extra, cols, vals)
     return rowptr, cols, vals
 
 
