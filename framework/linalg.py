@@ -7,13 +7,17 @@ Two back ends:
 
 * ``"jacobi"`` / ``"none"``: CG with a Jacobi (or no) preconditioner written entirely in numba,
   so an iteration costs one SpMV (rows in parallel for larger matrices) and three vector passes
-  and no Python call. This wins for small and medium systems, where SciPy's per-iteration Python
-  overhead dominates.
+  and no Python call.
+* ``"ssor"``: CG preconditioned by symmetric SOR (``SSOR_OMEGA``) with Eisenstat's trick
+  (S. C. Eisenstat, SIAM J. Sci. Stat. Comput. 2 (1981) 1-4): CG runs on the split system
+  H L~^-1 A U~^-1 H, L~ = D/omega + L, U~ = D/omega + U, H = (D/omega)^1/2, whose product is one
+  backward and one forward triangular sweep (one pass over the matrix, as one SpMV), and it takes
+  about half Jacobi-CG's iterations. Serial (the sweeps are): the small systems' choice.
 * ``"amg"``: CG preconditioned with a smoothed-aggregation AMG V-cycle (``mpsph.amg``: pyamg
   builds the hierarchy, the cycle and the CG loop run in numba). Its iteration count hardly grows
   with the size, so it wins for large systems.
 
-``"auto"`` picks ``"jacobi"`` below ``AUTO_AMG_THRESHOLD`` unknowns and ``"amg"`` from there on.
+``"auto"`` picks ``"ssor"`` below ``AUTO_AMG_THRESHOLD`` unknowns and ``"amg"`` from there on.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ import scipy.sparse as sp
 if TYPE_CHECKING:
     from .amg import Hierarchy
 
-PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
+PRECONDITIONERS = ("auto", "amg", "ssor", "jacobi", "none")
 
 # "auto" uses AMG from this many unknowns on. Measured on the flagship dam break's pressure systems
 # (30 consecutive steps replayed through SPDSolver, set-up amortised as it builds: once here; rtol
@@ -43,6 +47,13 @@ PRECONDITIONERS = ("auto", "amg", "jacobi", "none")
 # threshold sits between the two, so the flagship itself keeps its Jacobi solve (and its results).
 # (With pyamg's Python V-cycle the break-even was near 15,000 unknowns.)
 AUTO_AMG_THRESHOLD = 5_000
+
+# The relaxation factor of the "ssor" preconditioner. Flagship pressure systems (the state after 60
+# steps, warm start extrapolated, rtol 1e-8, one thread), CG iterations for omega = 1.0 / 1.2 / 1.4:
+# traditional_mps 13/12/11, xiang_chen 12/12/13, xiang_chen_fs31 13/12/11, isph 15/15/16 at
+# 2,624 unknowns (Jacobi-CG 27, 20, 27, 33); traditional_mps 20/17/16 and isph 36/31/27 at 11,879
+# (Jacobi-CG 42 and 78). 1.2 is within one iteration of the best at the flagship's size.
+SSOR_OMEGA = 1.2
 
 # The numba CG runs the SpMV rows in parallel (prange) from this many stored entries on, when
 # numba has more than one thread. Speed-up of a whole solve on 2 threads (3 runs, idle machine):
@@ -179,6 +190,136 @@ def _pcg_jacobi(indptr, indices, data, b, x0, rtol, maxiter, parallel=False):
 
 
 @nb.njit(cache=True)
+def _spmv_residual2(indptr, indices, data, b, x):
+    """|b - A x|^2."""
+    rr = 0.0
+    for i in range(b.shape[0]):
+        s = b[i]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            s -= data[k] * x[np.uint64(indices[k])]
+        rr += s * s
+    return rr
+
+
+@nb.njit(cache=True)
+def _upper_solve(indptr, indices, data, at, dinv, w, t):
+    """t = U~^-1 w (U~ = D/omega + U, ``dinv`` = omega/d_i), rows backwards; each row's entries from
+    its end, so that the neighbour just solved for (column i + 1, last in a sorted row) comes last
+    in the sum and the next row waits the least (2.2x faster than the ascending loop on the
+    flagship's pressure matrix)."""
+    for i in range(w.shape[0] - 1, -1, -1):
+        s = w[i]
+        k = np.int64(indptr[i + 1]) - 1
+        while k > at[i]:
+            s -= data[np.uint64(k)] * t[np.uint64(indices[np.uint64(k)])]
+            k -= 1
+        t[i] = s * dinv[i]
+
+
+@nb.njit(cache=True)
+def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
+    """CG with the SSOR preconditioner by Eisenstat's trick (module docstring), from x0.
+
+    ``at`` holds each row's diagonal position (:func:`_inverse_diagonal`; rows sorted). CG runs on
+    z = H^-1 U~ x with the residual rh = H L~^-1 r; with t = U~^-1 H p the product is
+    H (t + L~^-1 (H p - (2 - omega) (D/omega) t)). The stopping test is on the true residual
+    |b - A x| <= rtol |b|: CG watches |rh| scaled by |r|/|rh| as last measured, and when that says
+    converged, x is formed and its residual computed (once per solve, as a rule); if it is not yet
+    below the tolerance the ratio is updated and CG goes on. Returns (x, iterations, converged).
+    """
+    n = b.shape[0]
+    dinv = np.empty(n)  # omega / d_i
+    h = np.empty(n)     # (d_i / omega)^1/2
+    kd = np.empty(n)    # K = 2 D/omega - D = (2 - omega) D/omega
+    for i in range(n):
+        dinv[i] = omega / data[np.uint64(at[i])]
+        h[i] = np.sqrt(1.0 / dinv[i])
+        kd[i] = (2.0 - omega) / dinv[i]
+    bb = 0.0
+    for i in range(n):
+        bb += b[i] * b[i]
+    if bb == 0.0:
+        return np.zeros(n), 0, True
+    tol2 = rtol * rtol * bb
+    x = x0.copy()
+    r = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            s -= data[k] * x[np.uint64(indices[k])]
+        r[i] = s
+    rr_true = 0.0
+    for i in range(n):
+        rr_true += r[i] * r[i]
+    if rr_true <= tol2:
+        return x, 0, True
+    z = np.empty(n)  # H^-1 U~ x0
+    for i in range(n):
+        s = x[i] / dinv[i]
+        for k in range(np.uint64(at[i] + 1), np.uint64(indptr[i + 1])):
+            s += data[k] * x[np.uint64(indices[k])]
+        z[i] = s / h[i]
+    for i in range(n):  # rh = H L~^-1 r, in place (row i reads the rows before it, already solved)
+        s = r[i]
+        for k in range(np.uint64(indptr[i]), np.uint64(at[i])):
+            s -= data[k] * r[np.uint64(indices[k])]
+        r[i] = s * dinv[i]
+    rr = 0.0
+    for i in range(n):
+        r[i] *= h[i]
+        rr += r[i] * r[i]
+    ratio = rr_true / rr
+    p = r.copy()
+    w = np.empty(n)
+    t = np.empty(n)
+    q = np.empty(n)
+    for it in range(1, maxiter + 1):
+        for i in range(n):
+            w[i] = h[i] * p[i]
+        _upper_solve(indptr, indices, data, at, dinv, w, t)
+        pq = 0.0
+        for i in range(n):
+            s = w[i] - kd[i] * t[i]
+            for k in range(np.uint64(indptr[i]), np.uint64(at[i])):
+                s -= data[k] * q[np.uint64(indices[k])]
+            q[i] = s * dinv[i]
+        for i in range(n):
+            q[i] = h[i] * (t[i] + q[i])
+            pq += p[i] * q[i]
+        if not (pq > 0.0 and np.isfinite(pq)):
+            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it - 1, False
+        alpha = rr / pq
+        rr_new = 0.0
+        for i in range(n):
+            z[i] += alpha * p[i]
+            r[i] -= alpha * q[i]
+            rr_new += r[i] * r[i]
+        if not np.isfinite(rr_new):
+            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it, False
+        if rr_new * ratio <= tol2:
+            x = _ssor_x(indptr, indices, data, at, dinv, h, z, w)
+            rr_true = _spmv_residual2(indptr, indices, data, b, x)
+            if rr_true <= tol2:
+                return x, it, True
+            ratio = rr_true / rr_new
+        beta = rr_new / rr
+        rr = rr_new
+        for i in range(n):
+            p[i] = r[i] + beta * p[i]
+    return _ssor_x(indptr, indices, data, at, dinv, h, z, w), maxiter, False
+
+
+@nb.njit(cache=True)
+def _ssor_x(indptr, indices, data, at, dinv, h, z, w):
+    """x = U~^-1 H z (``w`` is scratch)."""
+    x = np.empty(z.shape[0])
+    for i in range(z.shape[0]):
+        w[i] = h[i] * z[i]
+    _upper_solve(indptr, indices, data, at, dinv, w, x)
+    return x
+
+
+@nb.njit(cache=True)
 def _relative_residual(indptr, indices, data, b, x):
     """|b - A x| / |b| (in numba: a NumPy norm of a long vector would wake OpenBLAS's threads,
     which then spin and slow the next parallel kernel about 2x)."""
@@ -214,7 +355,7 @@ def _resolve(kind: str, n: int) -> str:
     """The preconditioner actually used for ``n`` unknowns ("auto" resolved by size)."""
     _check_kind(kind)
     if kind == "auto":
-        return "amg" if n >= AUTO_AMG_THRESHOLD else "jacobi"
+        return "amg" if n >= AUTO_AMG_THRESHOLD else "ssor"
     return kind
 
 
@@ -264,8 +405,12 @@ def _as_csr(A, n: int) -> sp.csr_matrix:
 
 
 def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
-    """CG in numba: Jacobi-preconditioned ("jacobi") or unpreconditioned ("none")."""
+    """CG in numba: SSOR- ("ssor") or Jacobi-preconditioned ("jacobi"), or unpreconditioned ("none")."""
     args = (A.indptr, A.indices, A.data)
+    if kind == "ssor":
+        x, iterations, converged = _ssor_pcg(*args, _inverse_diagonal(*args)[1], b, x0, SSOR_OMEGA, float(rtol),
+                                             int(maxiter))
+        return LinearSolve(x, int(iterations), float(_relative_residual(*args, b, x)), bool(converged))
     dinv = _inverse_diagonal(*args)[0] if kind == "jacobi" else np.ones(b.shape[0])
     pcg = _pcg_parallel if _parallel(A) else _pcg_serial
     x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))
@@ -294,8 +439,8 @@ class SPDSolver:
     On the flagship dam break it was built at most once in 30 steps at 51,620 and 103,719
     particles (``studies/benchmarks/bench_solver.py``). It is rebuilt when the size changes, every
     ``max_age`` solves, or when a solve needs more than ``growth`` times the iterations measured
-    right after the last build ("auto" is also re-resolved then). Jacobi takes
-    the diagonal of each new matrix, so its "build" only records the size. Unless ``x0`` is given,
+    right after the last build ("auto" is also re-resolved then). SSOR and Jacobi take
+    the diagonal of each new matrix, so their "build" only records the size. Unless ``x0`` is given,
     each solve starts from the linear extrapolation 2 x_{k-1} - x_{k-2} of the last two solutions
     (``extrapolate``; on the flagship dam break it cuts the Jacobi-CG iterations at rtol 1e-8 from
     33 to 28 for the MPS pressure and from 73 to 67 for ISPH's, against 62 and 117 from zero), or

@@ -297,9 +297,9 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         clip_negative: bool = mpsph.param(True, unit="1", description="set negative pressures to 0 after the solve")
         rtol: float = mpsph.param(1e-8, unit="1", gt=0.0, lt=1.0, description="relative residual of the CG solve")
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
-        preconditioner: Literal["auto", "amg", "jacobi", "none"] = mpsph.param(
-            "auto", unit="1", description="CG preconditioner: smoothed-aggregation AMG (pyamg), Jacobi, none, "
-            "or auto (Jacobi below mpsph.linalg.AUTO_AMG_THRESHOLD unknowns, AMG above)")
+        preconditioner: Literal["auto", "amg", "ssor", "jacobi", "none"] = mpsph.param(
+            "auto", unit="1", description="CG preconditioner: smoothed-aggregation AMG (pyamg), SSOR, Jacobi, none, "
+            "or auto (SSOR below mpsph.linalg.AUTO_AMG_THRESHOLD unknowns, AMG above)")
         collision: bool = mpsph.param(True, unit="1", description="inelastic collision of particles closer than collision_distance")
         collision_distance: float = mpsph.param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
         restitution: float = mpsph.param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")

@@ -164,8 +164,41 @@ def test_breakdown_on_indefinite_matrix_reports_not_converged():
     A = sp.csr_matrix(np.diag([1.0, -1.0]))
     out = solve_spd(A, np.ones(2), preconditioner="none")
     assert not out.converged
-    with pytest.raises(ValueError, match="positive diagonal"):
-        solve_spd(A, np.ones(2), preconditioner="jacobi")
+    for kind in ("jacobi", "ssor"):
+        with pytest.raises(ValueError, match="positive diagonal"):
+            solve_spd(A, np.ones(2), preconditioner=kind)
+
+
+@pytest.mark.parametrize("iterations", [1, 3, 8])
+def test_ssor_cg_is_cg_preconditioned_by_ssor(iterations):
+    """Eisenstat's form gives the iterates of CG preconditioned by M = (D/w + L)(D/w)^-1(D/w + U)
+    (up to round-off: the two differ only in how the products are formed)."""
+    A = linalg._as_csr(with_identity_rows(grid_laplacian(14, shift=0.05), np.arange(0, 196, 13)), 196)
+    n, w = A.shape[0], linalg.SSOR_OMEGA
+    b = np.random.default_rng(9).standard_normal(n)
+    x0 = np.random.default_rng(10).standard_normal(n)
+    D = sp.diags(A.diagonal() / w)
+    lower, upper = (sp.tril(A, -1) + D).tocsr(), (sp.triu(A, 1) + D).tocsr()
+    def apply_inverse(r):
+        return spla.spsolve_triangular(upper, D @ spla.spsolve_triangular(lower, r, lower=True), lower=False)
+    M = spla.LinearOperator((n, n), matvec=apply_inverse, dtype=np.float64)
+    expected, _ = spla.cg(A, b, x0=x0, rtol=1e-300, atol=0.0, maxiter=iterations, M=M)
+    at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
+    x, done, converged = linalg._ssor_pcg(A.indptr, A.indices, A.data, at, b, x0, w, 1e-300, iterations)
+    assert done == iterations and not converged
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def test_ssor_halves_jacobi_iterations_on_a_poisson_lattice():
+    """On a grid Laplacian (the MPS weights of radius 3.1 cells) SSOR-CG needs O(h^-1/2) iterations
+    against Jacobi-CG's O(h^-1): about half already at 40 x 40 (the flagship's pressure systems: 12
+    against 27)."""
+    A = grid_laplacian(40, shift=0.0)
+    b = np.random.default_rng(11).standard_normal(A.shape[0])
+    jacobi = solve_spd(A, b, rtol=1e-8, preconditioner="jacobi")
+    ssor = solve_spd(A, b, rtol=1e-8, preconditioner="ssor")
+    assert jacobi.converged and ssor.converged and ssor.residual <= 1e-8
+    assert ssor.iterations < 0.6 * jacobi.iterations
 
 
 @pytest.mark.parametrize("preconditioner", ["amg", "jacobi"])
@@ -189,7 +222,7 @@ def test_auto_switches_to_amg_at_threshold(monkeypatch):
     b = np.ones(A.shape[0])
     solver = SPDSolver("auto")
     solver.solve(A, b)
-    assert solver._active == ("amg" if A.shape[0] >= linalg.AUTO_AMG_THRESHOLD else "jacobi")
+    assert solver._active == ("amg" if A.shape[0] >= linalg.AUTO_AMG_THRESHOLD else "ssor")
     monkeypatch.setattr(linalg, "AUTO_AMG_THRESHOLD", A.shape[0])
     solver = SPDSolver("auto")
     out = solver.solve(A, b)

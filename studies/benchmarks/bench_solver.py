@@ -154,7 +154,7 @@ def main() -> None:
     ap.add_argument("--old-rev", default=OLD_REV, help="git revision of the old framework/linalg.py")
     ap.add_argument("--preconditioner", default="auto", help="as the plugins use it (auto)")
     ap.add_argument("--rtol", type=float, default=1e-8, help="as the plugins use it")
-    ap.add_argument("--kinds", nargs="*", default=[], choices=["amg", "jacobi", "none"],
+    ap.add_argument("--kinds", nargs="*", default=[], choices=["amg", "ssor", "jacobi", "none"],
                     help="also replay the new back end with these preconditioners (e.g. to place AUTO_AMG_THRESHOLD)")
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: mpsph.simulation.threads_for)")
     ap.add_argument("--cache", type=Path, default=None, help="folder to save the captured systems in and load them from")
