@@ -43,9 +43,10 @@ PRECONDITIONERS = ("auto", "amg", "ssor", "jacobi", "none")
 #    isph            l0 10 mm     2,624    5.7 (2.9), 42.3 it.      4.8 (2.6), 6.4 it.
 #    traditional_mps l0 4.4 mm   11,879   70.0 (34.7), 50.7 it.    45.5 (22.3), 6.0 it.
 #    isph            l0 4.4 mm   11,879   66.5 (29.8), 88.6 it.    38.8 (16.4), 7.5 it.
-# AMG breaks even near the flagship's 2,624 unknowns and is 0.54-0.61 of Jacobi at 11,879. The
-# threshold sits between the two, so the flagship itself keeps its Jacobi solve (and its results).
-# (With pyamg's Python V-cycle the break-even was near 15,000 unknowns.)
+# AMG breaks even near the flagship's 2,624 unknowns and is 0.54-0.61 of Jacobi at 11,879.
+# (With pyamg's Python V-cycle the break-even was near 15,000 unknowns.) Below the threshold "auto"
+# is SSOR-CG, 0.45-0.64 of Jacobi-CG and 0.64-0.78 of AMG-CG at 2,624 unknowns, but 1.2-1.7 times
+# AMG-CG at 11,879 (one flagship system each, 17 December; docs/performance.md item 18).
 AUTO_AMG_THRESHOLD = 5_000
 
 # The relaxation factor of the "ssor" preconditioner. Flagship pressure systems (the state after 60
