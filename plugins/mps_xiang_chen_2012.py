@@ -185,7 +185,20 @@ class XiangChenOperators(mpsph.OperatorSet):
         return self.kernel.weight(r, re, self.dim)
 
     def _pair_weight(self, pairs):
-        return pairs.w if self.params.gradient_weight == "kernel" else _mps_weight(pairs.r, float(pairs.re))
+        if self.params.gradient_weight == "kernel":
+            return pairs.w
+        w = pairs.cache.get("xc_mps_weight")
+        if w is None:
+            w = pairs.cache["xc_mps_weight"] = _mps_weight(pairs.r, float(pairs.re))
+        return w
+
+    def _pair_factor(self, pairs):
+        """(d/n0) w_ij / r_ij^2 per pair, the gradient's and divergence's, kept in ``pairs.cache``."""
+        f = pairs.cache.get("xc_factor")
+        if f is None:
+            f = pairs.cache["xc_factor"] = over_r_squared(self._pair_weight(pairs), pairs.r,
+                                                          self._gradient_coef(pairs.re))
+        return f
 
     def constants(self, re: float, weight: str | None = None) -> tuple[float, float]:
         """(n0, lambda) of the initial lattice for radius re; lambda in m^2. ``weight`` is "operator"
@@ -217,13 +230,12 @@ class XiangChenOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind, field, False, True)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
+                            False, True)
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re))
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind,
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
                                np.ascontiguousarray(u, dtype=np.float64))
 
     def laplacian(self, pairs, phi):
@@ -247,7 +259,10 @@ class XiangChenOperators(mpsph.OperatorSet):
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
         """tau_i = mu_i (G_i + G_i^T), (N, d, d) Pa, G the MPS gradient of u (eq. 10); 0 on dummies
         and, with ``wall_stress = "zero"``, on walls. ``transpose=False`` gives mu_i G_i."""
-        grad = self.gradient(pairs, np.asarray(u, dtype=np.float64))
+        return self._stress_of(pairs, self.gradient(pairs, np.asarray(u, dtype=np.float64)), mu, transpose)
+
+    def _stress_of(self, pairs, grad, mu, transpose: bool) -> np.ndarray:
+        """:meth:`stress` from the velocity gradient G (one gradient serves both stresses of a step)."""
         mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
         tau = mu[:, None, None] * (grad + np.swapaxes(grad, 1, 2) if transpose else grad)
         if self.params.wall_stress == "zero":
@@ -264,12 +279,13 @@ class XiangChenOperators(mpsph.OperatorSet):
         L_mu the compact MPS Laplacian with mu_ij = (mu_i + mu_j)/2 and D_mu u = <div (mu G)> by eq. (8):
         both approximate div(mu grad u), so the correction vanishes for smooth fields, but D_mu is blind
         to the row-alternating mode and L_mu is not."""
-        acc = self._divergence_of(pairs, self.stress(pairs, u, mu), rho)
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        grad = self.gradient(pairs, u)
+        acc = self._divergence_of(pairs, self._stress_of(pairs, grad, mu, True), rho)
         c = self.params.null_mode_damping
         if c > 0.0:
-            u = np.ascontiguousarray(u, dtype=np.float64)
             mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
-            acc -= c * self._divergence_of(pairs, self.stress(pairs, u, mu_all, transpose=False), rho)
+            acc -= c * self._divergence_of(pairs, self._stress_of(pairs, grad, mu_all, False), rho)
             acc += c * apply_pairwise(pairs.indptr, pairs.indices, pairs.kind,
                                       self.viscous_laplacian_coefficients(pairs, mu_all, rho), u)
         return acc
@@ -302,8 +318,9 @@ class XiangChenOperators(mpsph.OperatorSet):
         self._split()
         u = np.ascontiguousarray(u, dtype=np.float64)
         mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
-        full = self.stress(pairs, u, mu)
-        return self._divergence_of(pairs, np.ascontiguousarray(full - self.stress(pairs, u, mu, transpose=False)), rho)
+        grad = self.gradient(pairs, u)
+        full = self._stress_of(pairs, grad, mu, True)
+        return self._divergence_of(pairs, np.ascontiguousarray(full - self._stress_of(pairs, grad, mu, False)), rho)
 
     # ------------------------------------------------------------------ time step
     def viscous_spectrum(self, re: float) -> tuple[float, float]:
