@@ -101,6 +101,20 @@ class OperatorSet(Component, ABC):
     def gradient(self, pairs: Pairs, phi: np.ndarray) -> np.ndarray:
         """<grad phi>_i, (N, d) for a scalar field (N,), (N, d, d) with [i, a, b] = d phi_b/d x_a for a vector field."""
 
+    def velocity_gradient(self, pairs: Pairs, u: np.ndarray) -> np.ndarray:
+        """:meth:`gradient` of a velocity field u (N, d), 1/s, read-only: kept in ``pairs.cache`` and
+        given again while u holds the same values and the pairs the same kind array, so the strain-rate
+        stage and a stress-form viscous term of one step compute it once (the check compares u with a
+        copy: a field changed in place is never given a stale gradient)."""
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        kept = pairs.cache.get("velocity_gradient")
+        if kept is not None and kept[0] is pairs.kind and np.array_equal(kept[1], u):
+            return kept[2]
+        grad = self.gradient(pairs, u)
+        grad.flags.writeable = False
+        pairs.cache["velocity_gradient"] = (pairs.kind, u.copy(), grad)
+        return grad
+
     @abstractmethod
     def divergence(self, pairs: Pairs, u: np.ndarray) -> np.ndarray:
         """<div u>_i, (N,) for a vector field (N, d), units of u per m."""

@@ -222,7 +222,7 @@ class Simulation:
             pairs, u_seen = self._viscous_view(ctx.pairs("operators"))
         if "strain_rate" in self.stages:
             with timer("strain_rate"):
-                st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.gradient(pairs, u_seen)))
+                st.mu = self.rheology.viscosity(shear_rate_magnitude(ops.velocity_gradient(pairs, u_seen)))
         implicit = "viscous" in self.stages and self.method.viscous_step == "implicit"
         if "viscous" in self.stages:
             with timer("viscous"):

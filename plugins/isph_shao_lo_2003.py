@@ -207,7 +207,7 @@ class SPHOperators(mpsph.OperatorSet):
     # ------------------------------------------------------------------ viscosity
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
         """tau_i = mu_i (G_i + G_i^T) (Pa), G the SPH velocity gradient; ``transpose=False``: mu_i G_i^T only."""
-        grad = self.gradient(pairs, np.asarray(u, dtype=np.float64))
+        grad = self.velocity_gradient(pairs, u)
         mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
         gt = np.swapaxes(grad, 1, 2)
         return np.ascontiguousarray(mu[:, None, None] * (grad + gt if transpose else gt))

@@ -259,7 +259,7 @@ class XiangChenOperators(mpsph.OperatorSet):
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
         """tau_i = mu_i (G_i + G_i^T), (N, d, d) Pa, G the MPS gradient of u (eq. 10); 0 on dummies
         and, with ``wall_stress = "zero"``, on walls. ``transpose=False`` gives mu_i G_i."""
-        return self._stress_of(pairs, self.gradient(pairs, np.asarray(u, dtype=np.float64)), mu, transpose)
+        return self._stress_of(pairs, self.velocity_gradient(pairs, u), mu, transpose)
 
     def _stress_of(self, pairs, grad, mu, transpose: bool) -> np.ndarray:
         """:meth:`stress` from the velocity gradient G (one gradient serves both stresses of a step)."""
@@ -280,7 +280,7 @@ class XiangChenOperators(mpsph.OperatorSet):
         both approximate div(mu grad u), so the correction vanishes for smooth fields, but D_mu is blind
         to the row-alternating mode and L_mu is not."""
         u = np.ascontiguousarray(u, dtype=np.float64)
-        grad = self.gradient(pairs, u)
+        grad = self.velocity_gradient(pairs, u)
         acc = self._divergence_of(pairs, self._stress_of(pairs, grad, mu, True), rho)
         c = self.params.null_mode_damping
         if c > 0.0:
@@ -318,7 +318,7 @@ class XiangChenOperators(mpsph.OperatorSet):
         self._split()
         u = np.ascontiguousarray(u, dtype=np.float64)
         mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
-        grad = self.gradient(pairs, u)
+        grad = self.velocity_gradient(pairs, u)
         full = self._stress_of(pairs, grad, mu, True)
         return self._divergence_of(pairs, np.ascontiguousarray(full - self._stress_of(pairs, grad, mu, False)), rho)
 

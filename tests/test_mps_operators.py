@@ -443,3 +443,25 @@ def test_pressure_poisson_matrix_without_dirichlet_rows_only_fixes_p_up_to_a_con
     eig = np.linalg.eigvalsh(A)
     assert eig.min() > -1e-9 * eig.max()  # positive semi-definite
     assert np.sum(np.abs(eig) < 1e-9 * eig.max()) == 1  # the one null mode: the constant
+
+
+def test_velocity_gradient_is_kept_only_while_the_field_and_the_kinds_are_the_same():
+    """OperatorSet.velocity_gradient: the gradient to the bit, computed once for the same u and kind
+    array, again after u changed in place or for a view with other kinds; read-only."""
+    l0 = 0.01
+    ops = operators(l0, 2)
+    x = lattice(np.zeros(2), np.full(2, 10 * l0), l0)
+    pairs = make_pairs(x, 3.1 * l0)
+    u = np.random.default_rng(3).standard_normal(x.shape)
+    first = ops.velocity_gradient(pairs, u)
+    assert np.array_equal(first, ops.gradient(pairs, u)) and not first.flags.writeable
+    assert ops.velocity_gradient(pairs, u) is first
+    u[5, 1] += 1.0  # changed in place: a new gradient
+    again = ops.velocity_gradient(pairs, u)
+    assert again is not first and np.array_equal(again, ops.gradient(pairs, u))
+    kind = pairs.kind.copy()
+    kind[:10] = WALL
+    view = pairs.with_kind(kind)  # shares the cache, not the kinds
+    seen = ops.velocity_gradient(view, u)
+    assert seen is not again and np.array_equal(seen, ops.gradient(view, u))
+    assert not np.array_equal(seen, again)
