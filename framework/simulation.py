@@ -59,6 +59,17 @@ def _fluid_maxima(u, mu, fluid):
     return u2, mu_max
 
 
+@numba.njit(cache=True)
+def _predict(x, u, acc, fluid, gravity, dt):
+    """u* = u + dt (acc + g), x* = x + dt u* on the fluid particles, in place (the same operations as
+    the masked NumPy form, in one pass: 0.25 ms of fancy indexing on the flagship, every step)."""
+    for i in range(x.shape[0]):
+        if fluid[i]:
+            for a in range(x.shape[1]):
+                u[i, a] += dt * (acc[i, a] + gravity[a])
+                x[i, a] += dt * u[i, a]
+
+
 def threads_for(n_particles: int) -> int:
     """Numba threads for a run of n particles: MPSPH_THREADS if set, else 1 below SERIAL_BELOW."""
     env = os.environ.get("MPSPH_THREADS")
@@ -152,6 +163,8 @@ class Simulation:
         self._accel_max = 0.0
         self.limit_minima: dict[str, float] = {}
         l0, dim = scene.l0, scene.dim
+        self._gravity = np.ascontiguousarray(np.broadcast_to(np.asarray(scene.gravity, dtype=np.float64), (dim,)))
+        self._no_gravity = np.zeros(dim)
         self.state = State(scene.x.copy(), scene.u.copy(), scene.kind.copy())
         method.operators.prepare(method.kernel, l0, dim)
         if method.free_surface is not None:
@@ -231,10 +244,8 @@ class Simulation:
                 else:
                     acc += ops.viscous_acceleration(pairs, u_seen, st.mu, self.rho)
         with timer("predict"):
-            if not implicit:  # an implicit viscous step has the body force in its right-hand side
-                acc[fluid] += self.scene.gravity
-            st.u[fluid] += dt * acc[fluid]
-            st.x[fluid] += dt * st.u[fluid]
+            # an implicit viscous step has the body force in its right-hand side
+            _predict(st.x, st.u, acc, fluid, self._no_gravity if implicit else self._gravity, dt)
             if self.moving_walls:
                 st.x[~fluid] += dt * st.u[~fluid]
                 if self.surface is not None:

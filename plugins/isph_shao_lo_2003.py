@@ -66,7 +66,7 @@ from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
                             viscosity_coefficients)
 
-DUMMY, FLUID, WALL = mpsph.DUMMY, mpsph.FLUID, mpsph.WALL
+DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 
 
 # ----------------------------------------------------------------------------- numba kernels
@@ -94,6 +94,66 @@ def _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_
         for b in range(m):
             out[i, b] *= coef
     return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _symmetric_divergence_22(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+    """:func:`_symmetric_divergence` for d = m = 2 with the row's sums in scalars (the same additions
+    in the same order, so the same result; 0.5 of the time on the flagship's pairs)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, 2))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        ai = 1.0 / (n_i[i] * n_i[i])
+        t00, t01, t10, t11 = t[i, 0, 0] * ai, t[i, 0, 1] * ai, t[i, 1, 0] * ai, t[i, 1, 1] * ai
+        s0 = 0.0
+        s1 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+                continue
+            aj = 1.0 / (n_i[j] * n_i[j])
+            f = -dw[k] / r[k]
+            g = f * rij[k, 0]
+            s0 += (t00 + t[j, 0, 0] * aj) * g
+            s1 += (t01 + t[j, 0, 1] * aj) * g
+            g = f * rij[k, 1]
+            s0 += (t10 + t[j, 1, 0] * aj) * g
+            s1 += (t11 + t[j, 1, 1] * aj) * g
+        out[i, 0] = s0 * coef
+        out[i, 1] = s1 * coef
+    return out
+
+
+def _divergence_of_tensor(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies)."""
+    kernel = _symmetric_divergence_22 if rij.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
+    return kernel(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies)
+
+
+@nb.njit(cache=True)
+def _correct(x, u, x_n, u_n, acc, kind, dt, trapezoidal):
+    """On FLUID particles, in place: u^{n+1} = u* - dt acc, and x^{n+1} = x^n + (dt/2)(u^n + u^{n+1})
+    (trapezoidal) or x^n + dt u^{n+1}."""
+    half = 0.5 * dt
+    for i in range(x.shape[0]):
+        if kind[i] != 0:
+            continue
+        for a in range(x.shape[1]):
+            u[i, a] -= dt * acc[i, a]
+            x[i, a] = x_n[i, a] + (half * (u_n[i, a] + u[i, a]) if trapezoidal else dt * u[i, a])
+
+
+@nb.njit(cache=True, parallel=True)
+def _volume_factor(indptr, indices, r, dw, n_i):
+    """-V_j W'_ij / r_ij per pair, V_j = 1/n_j (0 at r = 0)."""
+    f = np.zeros(indices.shape[0])
+    for i in nb.prange(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if r[k] > 0.0:
+                f[k] = -(1.0 / n_i[indices[k]]) * dw[k] / r[k]
+    return f
 
 
 @nb.njit(cache=True, parallel=True)
@@ -172,8 +232,7 @@ class SPHOperators(mpsph.OperatorSet):
         """-V_j W'_ij / r_ij per pair (0 at r = 0): sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
         f = pairs.cache.get("sph_f")
         if f is None:
-            volume = 1.0 / self.number_density(pairs)
-            f = np.divide(-volume[pairs.indices] * pairs.dw, pairs.r, out=np.zeros_like(pairs.r), where=pairs.r > 0)
+            f = _volume_factor(pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs))
             pairs.cache["sph_f"] = f
         return f
 
@@ -201,7 +260,7 @@ class SPHOperators(mpsph.OperatorSet):
     def pressure_gradient(self, pairs, p, rho):
         """(1/rho grad p)_i, symmetric form, FLUID rows; dummies take part with the pressure they are given."""
         t = np.ascontiguousarray(np.asarray(p, dtype=np.float64)[:, None, None] * np.eye(self.dim)[None])
-        return _symmetric_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
                                      self.number_density(pairs), t, self.reference_density(pairs.re) / rho, True)
 
     # ------------------------------------------------------------------ viscosity
@@ -213,7 +272,7 @@ class SPHOperators(mpsph.OperatorSet):
         return np.ascontiguousarray(mu[:, None, None] * (grad + gt if transpose else gt))
 
     def _divergence_of(self, pairs, tau, rho):
-        return _symmetric_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
                                      self.number_density(pairs), tau, self.reference_density(pairs.re) / rho, False)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
@@ -343,13 +402,8 @@ class ISPHPressure(mpsph.PressureSolver):
             p[dummies] += rho * (st.x[dummies] - st.x[walls]) @ np.asarray(ctx.gravity, dtype=np.float64)
         st.p = p
         acc = ops.pressure_gradient(ctx.pairs("operators"), p, rho)
-        fluid = st.kind == FLUID
         x_n, u_n = ctx.previous
-        st.u[fluid] -= dt * acc[fluid]
-        if prm.position_update == "trapezoidal":
-            st.x[fluid] = x_n[fluid] + 0.5 * dt * (u_n[fluid] + st.u[fluid])
-        else:
-            st.x[fluid] = x_n[fluid] + dt * st.u[fluid]
+        _correct(st.x, st.u, x_n, u_n, acc, st.kind, dt, prm.position_update == "trapezoidal")
         ctx.moved()
         return mpsph.SolveInfo(res.iterations, res.residual, int(rows.sum() - st.surface[rows].sum()), res.converged)
 

@@ -53,7 +53,6 @@ from typing import Literal
 
 import numba as nb
 import numpy as np
-import scipy.sparse as sp
 
 import mpsph
 from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pair_gradient, row_sums,
@@ -61,7 +60,7 @@ from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pai
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver, pairwise_matrix
 
-DUMMY, FLUID = mpsph.DUMMY, mpsph.FLUID
+DUMMY = mpsph.DUMMY
 
 
 @nb.njit(cache=True, parallel=True)
@@ -104,7 +103,6 @@ def _gradient_corrected(indptr, indices, rij, r, w, kind, phi, coef, use_min, rh
     """Gradient with the corrective matrix C_i = [sum_j w_ij r_ij (x) r_ij / |r_ij|^2]^-1 (exact for linear fields)."""
     n, d = indptr.shape[0] - 1, rij.shape[1]
     out = np.zeros((n, d))
-    M = np.zeros((n, d, d))
     for i in nb.prange(n):
         if kind[i] != 0:
             continue
@@ -278,6 +276,18 @@ def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
     return out, hits
 
 
+@nb.njit(cache=True)
+def _correct(x, u, acc, kind, dt):
+    """On FLUID particles, in place: du = -dt acc, u += du, x += dt du (the correction)."""
+    for i in range(x.shape[0]):
+        if kind[i] != 0:
+            continue
+        for a in range(x.shape[1]):
+            du = -dt * acc[i, a]
+            u[i, a] += du
+            x[i, a] += dt * du
+
+
 class MPSPressurePoisson(mpsph.PressureSolver):
     """The semi-implicit MPS pressure Poisson equation and correction (module docstring for the equations)."""
 
@@ -349,11 +359,7 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         if prm.clip_negative:
             np.maximum(p, 0.0, out=p)
         st.p = p
-        acc = ops.pressure_gradient(ctx.pairs("operators"), p, rho)
-        du = -dt * acc
-        du[st.kind != FLUID] = 0.0
-        st.u += du
-        st.x += dt * du
+        _correct(st.x, st.u, ops.pressure_gradient(ctx.pairs("operators"), p, rho), st.kind, dt)
         ctx.moved()
         return mpsph.SolveInfo(res.iterations, res.residual, int(m - st.surface[rows].sum()), res.converged)
 

@@ -6,8 +6,6 @@ are. Works with any operator set, through its ``number_density`` and ``reference
 """
 from __future__ import annotations
 
-import numpy as np
-
 import mpsph
 
 
