@@ -99,15 +99,26 @@ def over_r_squared(w, r, coef):
     return out
 
 
-def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows, r=None, coef=1.0):
     """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i.
 
     Rows of FLUID particles (and WALL ones with ``wall_rows``); base_i = phi_i or, with ``use_min``,
     the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
     Dummy neighbours and pairs with f_k = 0 are skipped. MPS: f = (d/n0) w/r^2; SPH: f = -V_j W'/r.
+    With the distances ``r`` given, f holds weights w and the factor is coef w_k / r_k^2, formed in
+    the loop (:func:`over_r_squared` without its pass over the pairs; the same numbers).
     """
     kernel = {2: _gradient_2d, 3: _gradient_3d}.get(rij.shape[1], _gradient_nd)
-    return kernel(indptr, indices, rij, f, kind, phi, use_min, wall_rows)
+    weights = r is not None
+    return kernel(indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, phi, use_min, wall_rows)
+
+
+@nb.njit(cache=True, inline="always")
+def _factor(f, r, coef, weights, k):
+    """The pair factor: f_k, or coef f_k / r_k^2 (0 at r_k = 0) when f holds weights (:func:`over_r_squared`)."""
+    if not weights:
+        return f[k]
+    return coef * f[k] / (r[k] * r[k]) if r[k] > 0.0 else 0.0
 
 
 # In 2D and 3D the sums of a row are kept in scalars, one per direction, which the compiler holds in
@@ -116,7 +127,7 @@ def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
 # pairs (one thread, medians of 21, a loaded machine). The results are the same to the bit: the same
 # products are added in the same order.
 @nb.njit(cache=True, parallel=True)
-def _gradient_2d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+def _gradient_2d(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 2, m))
     for i in nb.prange(n):
@@ -134,18 +145,19 @@ def _gradient_2d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
             s1 = 0.0
             for k in range(lo, hi):
                 j = indices[k]
-                if kind[j] == 2 or f[k] == 0.0:
+                fk = _factor(f, r, coef, weights, k)
+                if kind[j] == 2 or fk == 0.0:
                     continue
                 diff = phi[j, b] - base
-                s0 += f[k] * rij[k, 0] * diff
-                s1 += f[k] * rij[k, 1] * diff
+                s0 += fk * rij[k, 0] * diff
+                s1 += fk * rij[k, 1] * diff
             out[i, 0, b] = s0
             out[i, 1, b] = s1
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_3d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+def _gradient_3d(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 3, m))
     for i in nb.prange(n):
@@ -164,12 +176,13 @@ def _gradient_3d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
             s2 = 0.0
             for k in range(lo, hi):
                 j = indices[k]
-                if kind[j] == 2 or f[k] == 0.0:
+                fk = _factor(f, r, coef, weights, k)
+                if kind[j] == 2 or fk == 0.0:
                     continue
                 diff = phi[j, b] - base
-                s0 += f[k] * rij[k, 0] * diff
-                s1 += f[k] * rij[k, 1] * diff
-                s2 += f[k] * rij[k, 2] * diff
+                s0 += fk * rij[k, 0] * diff
+                s1 += fk * rij[k, 1] * diff
+                s2 += fk * rij[k, 2] * diff
             out[i, 0, b] = s0
             out[i, 1, b] = s1
             out[i, 2, b] = s2
@@ -177,7 +190,7 @@ def _gradient_3d(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_nd(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
+def _gradient_nd(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
     out = np.zeros((n, d, m))
     for i in nb.prange(n):
@@ -192,22 +205,25 @@ def _gradient_nd(indptr, indices, rij, f, kind, phi, use_min, wall_rows):
                         base[b] = min(base[b], phi[j, b])
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            if kind[j] == 2 or f[k] == 0.0:
+            fk = _factor(f, r, coef, weights, k)
+            if kind[j] == 2 or fk == 0.0:
                 continue
             for a in range(d):
                 for b in range(m):
-                    out[i, a, b] += f[k] * rij[k, a] * (phi[j, b] - base[b])
+                    out[i, a, b] += fk * rij[k, a] * (phi[j, b] - base[b])
     return out
 
 
-def pair_divergence(indptr, indices, rij, f, kind, u):
-    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (f as in
-    :func:`pair_gradient`)."""
-    return (_divergence_2d if rij.shape[1] == 2 else _divergence_nd)(indptr, indices, rij, f, kind, u)
+def pair_divergence(indptr, indices, rij, f, kind, u, r=None, coef=1.0):
+    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (f, r and coef
+    as in :func:`pair_gradient`)."""
+    weights = r is not None
+    kernel = _divergence_2d if rij.shape[1] == 2 else _divergence_nd
+    return kernel(indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, u)
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_2d(indptr, indices, rij, f, kind, u):
+def _divergence_2d(indptr, indices, rij, f, r, coef, weights, kind, u):
     """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
     n = indptr.shape[0] - 1
     out = np.zeros(n)
@@ -220,13 +236,13 @@ def _divergence_2d(indptr, indices, rij, f, kind, u):
             j = indices[k]
             if kind[j] == 2:
                 continue
-            s += f[k] * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
+            s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
         out[i] = s
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_nd(indptr, indices, rij, f, kind, u):
+def _divergence_nd(indptr, indices, rij, f, r, coef, weights, kind, u):
     n, d = indptr.shape[0] - 1, rij.shape[1]
     out = np.zeros(n)
     for i in nb.prange(n):
@@ -240,7 +256,7 @@ def _divergence_nd(indptr, indices, rij, f, kind, u):
             dot = 0.0
             for a in range(d):
                 dot += (u[j, a] - u[i, a]) * rij[k, a]
-            s += f[k] * dot
+            s += _factor(f, r, coef, weights, k) * dot
         out[i] = s
     return out
 

@@ -55,7 +55,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pair_gradient, row_sums,
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients)
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver, pairwise_matrix
@@ -175,20 +175,20 @@ class MPSOperators(mpsph.OperatorSet):
         n0, lam = self.constants(re)
         return 2.0 * self.dim / (lam * n0)
 
-    def _pair_factor(self, pairs, scale: float = 1.0):
-        """(d/n0) w_ij / r_ij^2 per pair (times ``scale``)."""
-        return over_r_squared(pairs.w, pairs.r, scale * self.dim / self.constants(pairs.re)[0])
+    def _gradient_coef(self, re: float) -> float:
+        """d/n0: the pair factor of the gradient and divergence is (d/n0) w_ij / r_ij^2."""
+        return self.dim / self.constants(re)[0]
 
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
-                            False, False)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind, field, False, False,
+                            r=pairs.r, coef=self._gradient_coef(pairs.re))
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
-                               np.ascontiguousarray(u, dtype=np.float64))
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64), r=pairs.r, coef=self._gradient_coef(pairs.re))
 
     def laplacian(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
@@ -206,8 +206,8 @@ class MPSOperators(mpsph.OperatorSet):
             return _gradient_corrected(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
                                        np.asarray(p, dtype=np.float64), self.dim / n0, use_min, rho)
         field = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
-        return pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs, 1.0 / rho), pairs.kind,
-                             field, use_min, False)[:, :, 0]
+        return pair_gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind, field, use_min, False,
+                             r=pairs.r, coef=(1.0 / rho) * self.dim / n0)[:, :, 0]
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         return apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)

@@ -89,7 +89,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import (apply_pairwise, over_r_squared, pair_divergence, pair_gradient, row_sums,
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 
@@ -192,14 +192,6 @@ class XiangChenOperators(mpsph.OperatorSet):
             w = pairs.cache["xc_mps_weight"] = _mps_weight(pairs.r, float(pairs.re))
         return w
 
-    def _pair_factor(self, pairs):
-        """(d/n0) w_ij / r_ij^2 per pair, the gradient's and divergence's, kept in ``pairs.cache``."""
-        f = pairs.cache.get("xc_factor")
-        if f is None:
-            f = pairs.cache["xc_factor"] = over_r_squared(self._pair_weight(pairs), pairs.r,
-                                                          self._gradient_coef(pairs.re))
-        return f
-
     def constants(self, re: float, weight: str | None = None) -> tuple[float, float]:
         """(n0, lambda) of the initial lattice for radius re; lambda in m^2. ``weight`` is "operator"
         (default, the weight of the gradient and Laplacian) or "kernel" (the number density's)."""
@@ -230,13 +222,13 @@ class XiangChenOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
-                            False, True)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind, field,
+                            False, True, r=pairs.r, coef=self._gradient_coef(pairs.re))
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
-                               np.ascontiguousarray(u, dtype=np.float64))
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64), r=pairs.r, coef=self._gradient_coef(pairs.re))
 
     def laplacian(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
@@ -250,9 +242,9 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def pressure_gradient(self, pairs, p, rho):
         p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
-        f = over_r_squared(self._pair_weight(pairs), pairs.r, self._gradient_coef(pairs.re) / rho)
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, f, pairs.kind, p,
-                            self.params.gradient_correction == "minimum", False)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind, p,
+                            self.params.gradient_correction == "minimum", False, r=pairs.r,
+                            coef=self._gradient_coef(pairs.re) / rho)
         return out[:, :, 0]
 
     # ------------------------------------------------------------------ stress

@@ -26,10 +26,11 @@ def test_the_2d_pair_loops_are_the_general_ones(seed, use_min, wall_rows):
     rng, x, indptr, indices, rij, r, kind, f = cloud(seed)
     phi = rng.normal(size=(len(x), 2))
     u = rng.normal(size=(len(x), 2))
-    np.testing.assert_array_equal(pairwise._gradient_2d(indptr, indices, rij, f, kind, phi, use_min, wall_rows),
-                                  pairwise._gradient_nd(indptr, indices, rij, f, kind, phi, use_min, wall_rows))
-    np.testing.assert_array_equal(pairwise._divergence_2d(indptr, indices, rij, f, kind, u),
-                                  pairwise._divergence_nd(indptr, indices, rij, f, kind, u))
+    for weights in (False, True):  # a factor per pair, or weights whose factor 1.7 w/r^2 the loop forms
+        args = (indptr, indices, rij, f, r, 1.7, weights, kind)
+        np.testing.assert_array_equal(pairwise._gradient_2d(*args, phi, use_min, wall_rows),
+                                      pairwise._gradient_nd(*args, phi, use_min, wall_rows))
+        np.testing.assert_array_equal(pairwise._divergence_2d(*args, u), pairwise._divergence_nd(*args, u))
     np.testing.assert_array_equal(pairwise._apply_pairwise_2d(indptr, indices, kind, f, u, wall_rows),
                                   pairwise._apply_pairwise_nd(indptr, indices, kind, f, u, wall_rows))
 
@@ -41,3 +42,23 @@ def test_skip_dummy_scales_and_zeroes_dummy_pairs(seed, scale):
     rows = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
     want = np.where((kind[rows] == 2) | (kind[indices] == 2), 0.0, scale * f)
     np.testing.assert_array_equal(pairwise.skip_dummy(indptr, indices, kind, f, scale), want)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), use_min=st.booleans(), coef=st.floats(0.1, 10.0))
+def test_weights_with_distances_give_the_factor_over_r_squared(seed, use_min, coef):
+    """pair_gradient and pair_divergence given w and r form coef w/r^2 in the loop: the same numbers as
+    with the factor array of over_r_squared, in 2D and 3D (zeros at r = 0 included)."""
+    rng, x, indptr, indices, rij, r, kind, w = cloud(seed)
+    r = r.copy()
+    r[rng.random(r.size) < 0.02] = 0.0
+    f = pairwise.over_r_squared(w, r, coef)
+    u = rng.normal(size=(len(x), 2))
+    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, rij, w, kind, u, use_min, True, r=r, coef=coef),
+                                  pairwise.pair_gradient(indptr, indices, rij, f, kind, u, use_min, True))
+    np.testing.assert_array_equal(pairwise.pair_divergence(indptr, indices, rij, w, kind, u, r=r, coef=coef),
+                                  pairwise.pair_divergence(indptr, indices, rij, f, kind, u))
+    rij3 = np.concatenate([rij, rng.normal(size=(rij.shape[0], 1))], axis=1)
+    u3 = rng.normal(size=(len(x), 3))
+    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, rij3, w, kind, u3, use_min, False, r=r, coef=coef),
+                                  pairwise.pair_gradient(indptr, indices, rij3, f, kind, u3, use_min, False))
