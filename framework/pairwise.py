@@ -62,16 +62,49 @@ def viscosity_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fl
             j = indices[k]
             if kind[j] == 2:
                 continue
-            if wall_fluid and kind[i] == 0 and kind[j] == 1:
-                mij = mu[i]
-            elif wall_fluid and kind[i] == 1 and kind[j] == 0:
-                mij = mu[j]
-            elif harmonic:
-                s = mu[i] + mu[j]
-                mij = 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
-            else:
-                mij = 0.5 * (mu[i] + mu[j])
-            out[k] = coef * mij * w[k]
+            out[k] = coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[k]
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid):
+    """mu_ij of :func:`viscosity_coefficients` for a pair without a dummy end."""
+    if wall_fluid and kind[i] == 0 and kind[j] == 1:
+        return mu[i]
+    if wall_fluid and kind[i] == 1 and kind[j] == 0:
+        return mu[j]
+    if harmonic:
+        s = mu[i] + mu[j]
+        return 2.0 * mu[i] * mu[j] / s if s > 0.0 else 0.0
+    return 0.5 * (mu[i] + mu[j])
+
+
+def viscous_pairwise(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid, u):
+    """sum_j k_ij (u_j - u_i) on the FLUID rows with k_ij = coef mu_ij w_ij of :func:`viscosity_coefficients`
+    (an explicit viscous term): ``apply_pairwise(.., viscosity_coefficients(..), u)`` in one pass in 2D,
+    the same numbers (tests/test_pairwise.py)."""
+    if u.shape[1] != 2:
+        return apply_pairwise(indptr, indices, kind, viscosity_coefficients(indptr, indices, w, kind, mu, coef,
+                                                                            harmonic, wall_fluid), u)
+    return _viscous_pairwise_2d(indptr, indices, w, kind, mu, float(coef), harmonic, wall_fluid, u)
+
+
+@nb.njit(cache=True, parallel=True)
+def _viscous_pairwise_2d(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid, u):
+    n = u.shape[0]
+    out = np.zeros((n, 2))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        s0 = 0.0
+        s1 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            k = 0.0 if kind[j] == 2 else coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[p]
+            s0 += k * (u[j, 0] - u[i, 0])
+            s1 += k * (u[j, 1] - u[i, 1])
+        out[i, 0] = s0
+        out[i, 1] = s1
     return out
 
 

@@ -64,7 +64,7 @@ import mpsph
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
-                            viscosity_coefficients)
+                            viscosity_coefficients, viscous_pairwise)
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 
@@ -279,7 +279,9 @@ class SPHOperators(mpsph.OperatorSet):
         u = np.ascontiguousarray(u, dtype=np.float64)
         if self.params.viscous_form == "stress":
             return self._divergence_of(pairs, self.stress(pairs, u, mu), rho)
-        return (apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
+        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (pairs.n_particles,)))
+        return (viscous_pairwise(pairs.indptr, pairs.indices, self._weights(pairs, True), pairs.kind, mu, 1.0 / rho,
+                                 self.params.viscosity_mean == "harmonic", False, u)
                 + self.viscous_remainder(pairs, u, mu, rho))
 
     def supports_implicit(self):

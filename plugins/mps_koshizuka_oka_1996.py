@@ -56,7 +56,7 @@ import numpy as np
 
 import mpsph
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
-                            skip_dummy, viscosity_coefficients)
+                            skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver, pairwise_matrix
 
@@ -210,7 +210,9 @@ class MPSOperators(mpsph.OperatorSet):
                              r=pairs.r, coef=(1.0 / rho) * self.dim / n0)[:, :, 0]
 
     def viscous_acceleration(self, pairs, u, mu, rho):
-        return apply_pairwise(pairs.indptr, pairs.indices, pairs.kind, self.viscous_coefficients(pairs, mu, rho), u)
+        return viscous_pairwise(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu, self._laplacian_coef(pairs.re) / rho,
+                                self.params.viscosity_mean == "harmonic", self.params.wall_viscosity == "fluid",
+                                np.ascontiguousarray(u, dtype=np.float64))
 
     def viscous_coefficients(self, pairs, mu, rho):
         """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u

@@ -90,7 +90,7 @@ import numpy as np
 
 import mpsph
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
-                            skip_dummy, viscosity_coefficients)
+                            skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 
 FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
@@ -278,8 +278,9 @@ class XiangChenOperators(mpsph.OperatorSet):
         if c > 0.0:
             mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
             acc -= c * self._divergence_of(pairs, self._stress_of(pairs, grad, mu_all, False), rho)
-            acc += c * apply_pairwise(pairs.indptr, pairs.indices, pairs.kind,
-                                      self.viscous_laplacian_coefficients(pairs, mu_all, rho), u)
+            acc += c * viscous_pairwise(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind, mu_all,
+                                        self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
+                                        False, u)
         return acc
 
     def _split(self) -> None:

@@ -62,3 +62,17 @@ def test_weights_with_distances_give_the_factor_over_r_squared(seed, use_min, co
     u3 = rng.normal(size=(len(x), 3))
     np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, rij3, w, kind, u3, use_min, False, r=r, coef=coef),
                                   pairwise.pair_gradient(indptr, indices, rij3, f, kind, u3, use_min, False))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), harmonic=st.booleans(), wall_fluid=st.booleans())
+def test_viscous_pairwise_is_apply_pairwise_of_the_viscosity_coefficients(seed, harmonic, wall_fluid):
+    rng, x, indptr, indices, rij, r, kind, w = cloud(seed)
+    mu = rng.uniform(0.01, 70.0, len(x))
+    mu[rng.random(len(x)) < 0.05] = 0.0  # harmonic mean of two zeros
+    for d in (2, 3):
+        u = rng.normal(size=(len(x), d))
+        k = pairwise.viscosity_coefficients(indptr, indices, w, kind, mu, 0.37, harmonic, wall_fluid)
+        np.testing.assert_array_equal(
+            pairwise.viscous_pairwise(indptr, indices, w, kind, mu, 0.37, harmonic, wall_fluid, u),
+            pairwise.apply_pairwise(indptr, indices, kind, k, u))
