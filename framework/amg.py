@@ -30,7 +30,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import _as_csr, _inverse_diagonal, _renamed
+from .linalg import _as_csr, _inverse_diagonal, _renamed, _squared_norm
 
 # pyamg's default coarsest size is 10 rows; 50 is what mpsph used with pyamg's own cycle.
 MAX_COARSE = 50
@@ -227,10 +227,8 @@ def _amg_pcg_py(indptr, indices, data, sval, fdinv, fdiag, b, x0, rtol, maxiter,
     xs = np.zeros(total)
     bs = np.zeros(total)
     res = np.zeros(total)
-    bb = 0.0
-    for i in range(n):
-        bb += b[i] * b[i]
-    if bb == 0.0:
+    bb = _squared_norm(b)
+    if bb == 0.0:  # x = 0
         return np.zeros(n), 0, True
     tol2 = rtol * rtol * bb
     rr = 0.0

@@ -71,6 +71,15 @@ PARALLEL_NNZ = 25_000
 # negative-index wraparound code (with it the SpMV was ~2.5x slower than SciPy's; without, equal).
 
 @nb.njit(cache=True)
+def _squared_norm(b):
+    """|b|^2 (the CG kernels stop at |r|^2 <= rtol^2 |b|^2)."""
+    bb = 0.0
+    for i in range(b.shape[0]):
+        bb += b[i] * b[i]
+    return bb
+
+
+@nb.njit(cache=True)
 def _spmv(indptr, indices, data, x, out):
     """out = A x for A in CSR (indptr, indices, data)."""
     for i in range(out.shape[0]):
@@ -118,10 +127,8 @@ def _pcg_py(indptr, indices, data, dinv, b, x0, rtol, maxiter):
     r = np.empty(n)
     p = np.empty(n)
     q = np.empty(n)
-    bb = 0.0
-    for i in range(n):
-        bb += b[i] * b[i]
-    if bb == 0.0:
+    bb = _squared_norm(b)
+    if bb == 0.0:  # x = 0
         return np.zeros(n), 0, True
     tol2 = rtol * rtol * bb
     _spmv(indptr, indices, data, x, q)
@@ -236,10 +243,8 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
         dinv[i] = omega / data[np.uint64(at[i])]
         h[i] = np.sqrt(1.0 / dinv[i])
         kd[i] = (2.0 - omega) / dinv[i]
-    bb = 0.0
-    for i in range(n):
-        bb += b[i] * b[i]
-    if bb == 0.0:
+    bb = _squared_norm(b)
+    if bb == 0.0:  # x = 0
         return np.zeros(n), 0, True
     tol2 = rtol * rtol * bb
     x = x0.copy()

@@ -255,3 +255,23 @@ def test_explicit_viscous_limit_is_stable_below_and_unstable_above(form):
     limit = ops.explicit_viscous_limit(RE, 1.0)
     assert np.abs(1 + 0.99 * limit * ev).max() <= 1 + 1e-9
     assert np.abs(1 + 1.05 * limit * ev).max() > 1.05
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_2d_symmetric_divergence_is_the_general_one(seed):
+    """_symmetric_divergence_22 (scalar sums) against the general kernel, to the bit, with dummies
+    taken part or skipped and pairs at r = 0."""
+    from mpsph_plugins.isph_shao_lo_2003 import _symmetric_divergence, _symmetric_divergence_22
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.0, 0.2, (300, 2))
+    x[7] = x[8]  # a pair at r = 0
+    indptr, indices, rij, r = NeighbourSearch(RE, 0.0).pairs(x, RE)
+    kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
+    dw = KERNEL.derivative(r, RE, 2)
+    n_i = rng.uniform(0.5, 2.0, len(x)) / L0**2
+    t = rng.normal(size=(len(x), 2, 2))
+    for with_dummies in (False, True):
+        np.testing.assert_array_equal(
+            _symmetric_divergence_22(indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies),
+            _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies))
