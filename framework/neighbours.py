@@ -385,6 +385,11 @@ def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None,
     return _query(points, x, float(cutoff), *_grid(x, cutoff, period, origin), period, False)
 
 
+# A request whose largest radius plus the skin is below this fraction of the search radius plus the
+# skin is filtered from candidates of its own (NeighbourSearch._candidates).
+THINNER_BELOW = 0.9
+
+
 class NeighbourSearch:
     """Pair lists for every radius up to ``max_radius`` (m), rebuilt only when particles moved far.
 
@@ -402,13 +407,29 @@ class NeighbourSearch:
         self.builds = 0
         self._x_ref: np.ndarray | None = None
         self._cand: tuple[np.ndarray, np.ndarray] | None = None
+        self._thinner: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def _update(self, x: np.ndarray) -> None:
         if (self._x_ref is None or self._x_ref.shape != x.shape
                 or _max_displacement2(x, self._x_ref) > (0.5 * self.skin) ** 2):
             self._cand = build_candidates(x, self.max_radius + self.skin, self.period, self.origin)
             self._x_ref = x.copy()
+            self._thinner.clear()
             self.builds += 1
+
+    def _candidates(self, re: float, period: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The candidates of pairs closer than re: the full list, or for a radius well below the search
+        radius the ones closer than re + skin at the reference positions (valid under the same skin/2
+        rule, the rows' order kept, so the same pairs come out), cut once per rebuild. On the flagship
+        the 3.1 l0 pairs of each step's start are filtered from 33 candidates a particle instead of 49."""
+        cutoff = re + self.skin
+        if cutoff > THINNER_BELOW * (self.max_radius + self.skin):
+            return self._cand
+        got = self._thinner.get(re)
+        if got is None:
+            filt = _filter_2d_serial if self._x_ref.shape[1] == 2 else _filter
+            got = self._thinner[re] = filt(self._x_ref, cutoff, *self._cand, period)[:2]
+        return got
 
     def pairs(self, x: np.ndarray, re: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(indptr, indices, rij, r) of all pairs closer than re at positions x; rij = x_j - x_i (m).
@@ -436,7 +457,7 @@ class NeighbourSearch:
             kernel = _filter_2d_serial if nb.get_num_threads() == 1 else _filter_2d
         else:
             kernel = _filter
-        out = {order[0]: kernel(x, order[0], *self._cand, period)}
+        out = {order[0]: kernel(x, order[0], *self._candidates(order[0], period), period)}
         for bigger, re in zip(order, order[1:]):
             out[re] = _cut(out[bigger], re)
         return [out[re] for re in radii]

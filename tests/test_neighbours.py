@@ -106,7 +106,9 @@ def test_the_skin_keeps_lists_exact_and_rebuilds_only_when_needed(cloud, dim3, s
     rng = np.random.default_rng(seed)
     skin *= re
     ns = NeighbourSearch(re, skin)
+    small = 0.5 * re  # filtered from candidates of its own, cut at the build (NeighbourSearch._candidates)
     assert_exact(x, re, ns.pairs(x, re))
+    assert_exact(x, small, ns.pairs(x, small))
     assert ns.builds == 1
 
     def moved(x0, largest):
@@ -117,6 +119,7 @@ def test_the_skin_keeps_lists_exact_and_rebuilds_only_when_needed(cloud, dim3, s
 
     # every particle moved by less than skin/2 since the build: the candidates still hold every pair
     y = moved(x, below * skin / 2)
+    assert_exact(y, small, ns.pairs(y, small))
     assert_exact(y, re, ns.pairs(y, re))
     assert ns.builds == 1
     if len(x) == 0:
@@ -124,6 +127,7 @@ def test_the_skin_keeps_lists_exact_and_rebuilds_only_when_needed(cloud, dim3, s
     # one particle moved by more than skin/2: the search must rebuild, and stays exact
     z = moved(x, above * skin / 2)
     assert_exact(z, re, ns.pairs(z, re))
+    assert_exact(z, small, ns.pairs(z, small))
     assert ns.builds == 2
 
 
