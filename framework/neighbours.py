@@ -421,7 +421,7 @@ class NeighbourSearch:
         """The candidates of pairs closer than re: the full list, or for a radius well below the search
         radius the ones closer than re + skin at the reference positions (valid under the same skin/2
         rule, the rows' order kept, so the same pairs come out), cut once per rebuild. On the flagship
-        the 3.1 l0 pairs of each step's start are filtered from 33 candidates a particle instead of 49."""
+        the 3.1 l0 pairs of each step's start are filtered from 31 candidates a particle instead of 49."""
         cutoff = re + self.skin
         if cutoff > THINNER_BELOW * (self.max_radius + self.skin):
             return self._cand
