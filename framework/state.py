@@ -117,6 +117,14 @@ class Pairs:
         return Pairs(self.re, self.indptr, self.indices, self.rij, self.r, self.__dict__["_w"],
                      self.__dict__["_dw"], kind, self.cache)
 
+    def cached(self, key: str, compute):
+        """``cache[key]``, computed by ``compute()`` on first use: what an operator set derives from these
+        pairs alone (a number density, a pair factor), once per position update."""
+        value = self.cache.get(key)
+        if value is None:
+            value = self.cache[key] = compute()
+        return value
+
     @property
     def n_particles(self) -> int:
         return self.indptr.shape[0] - 1

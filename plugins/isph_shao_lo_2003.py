@@ -203,11 +203,7 @@ class SPHOperators(mpsph.OperatorSet):
     # ------------------------------------------------------------------ densities and volumes
     def number_density(self, pairs):
         """n_i = W(0) + sum_j W_ij (1/m^dim), all kinds; cached on the pairs."""
-        n = pairs.cache.get("sph_n")
-        if n is None:
-            n = row_sums(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim))
-            pairs.cache["sph_n"] = n
-        return n
+        return pairs.cached("sph_n", lambda: row_sums(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim)))
 
     def reference_density(self, re):
         if re not in self._n0:
@@ -218,23 +214,19 @@ class SPHOperators(mpsph.OperatorSet):
         return (self.params.eta * 0.5 * re) ** 2
 
     def _weights(self, pairs, morris: bool) -> np.ndarray:
-        key = "sph_morris" if morris else "sph_shao_lo"
-        c = pairs.cache.get(key)
-        if c is None:
+        def compute():
             c = _pair_weights(pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs),
                               self._eta2(pairs.re), morris)
             c *= self.reference_density(pairs.re)
-            pairs.cache[key] = c
-        return c
+            return c
+
+        return pairs.cached("sph_morris" if morris else "sph_shao_lo", compute)
 
     # ------------------------------------------------------------------ operators
     def _pair_factor(self, pairs):
         """-V_j W'_ij / r_ij per pair (0 at r = 0): sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
-        f = pairs.cache.get("sph_f")
-        if f is None:
-            f = _volume_factor(pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs))
-            pairs.cache["sph_f"] = f
-        return f
+        return pairs.cached("sph_f", lambda: _volume_factor(pairs.indptr, pairs.indices, pairs.r, pairs.dw,
+                                                            self.number_density(pairs)))
 
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)

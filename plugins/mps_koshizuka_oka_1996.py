@@ -166,13 +166,9 @@ class MPSOperators(mpsph.OperatorSet):
         return c
 
     def number_density(self, pairs):
-        """n_i = sum_j w_ij, kept in ``pairs.cache`` (read-only): the free-surface detection and the
-        pressure source read it on the same pairs."""
-        n = pairs.cache.get("mps_n")
-        if n is None:
-            n = pairs.cache["mps_n"] = row_sums(pairs.indptr, pairs.w, 0.0)
-            n.flags.writeable = False
-        return n
+        """n_i = sum_j w_ij, kept in ``pairs.cache`` (the free-surface detection and the pressure source
+        read it on the same pairs)."""
+        return pairs.cached("mps_n", lambda: row_sums(pairs.indptr, pairs.w, 0.0))
 
     def reference_density(self, re):
         return self.constants(re)[0]

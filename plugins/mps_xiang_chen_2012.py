@@ -187,10 +187,7 @@ class XiangChenOperators(mpsph.OperatorSet):
     def _pair_weight(self, pairs):
         if self.params.gradient_weight == "kernel":
             return pairs.w
-        w = pairs.cache.get("xc_mps_weight")
-        if w is None:
-            w = pairs.cache["xc_mps_weight"] = _mps_weight(pairs.r, float(pairs.re))
-        return w
+        return pairs.cached("xc_mps_weight", lambda: _mps_weight(pairs.r, float(pairs.re)))
 
     def constants(self, re: float, weight: str | None = None) -> tuple[float, float]:
         """(n0, lambda) of the initial lattice for radius re; lambda in m^2. ``weight`` is "operator"
@@ -214,13 +211,9 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     # ------------------------------------------------------------------ MPS operators
     def number_density(self, pairs):
-        """n_i = sum_j w_ij, kept in ``pairs.cache`` (read-only): the free-surface detection and the
-        pressure source read it on the same pairs."""
-        n = pairs.cache.get("mps_n")
-        if n is None:
-            n = pairs.cache["mps_n"] = row_sums(pairs.indptr, pairs.w, 0.0)
-            n.flags.writeable = False
-        return n
+        """n_i = sum_j w_ij, kept in ``pairs.cache`` (the free-surface detection and the pressure source
+        read it on the same pairs)."""
+        return pairs.cached("mps_n", lambda: row_sums(pairs.indptr, pairs.w, 0.0))
 
     def reference_density(self, re):
         return self.constants(re, "kernel")[0]

@@ -465,3 +465,17 @@ def test_velocity_gradient_is_kept_only_while_the_field_and_the_kinds_are_the_sa
     seen = ops.velocity_gradient(view, u)
     assert seen is not again and np.array_equal(seen, ops.gradient(view, u))
     assert not np.array_equal(seen, again)
+
+
+def test_pairs_cached_computes_once_per_pair_list_and_views_share_it():
+    l0 = 0.01
+    x = lattice(np.zeros(2), np.full(2, 6 * l0), l0)
+    pairs = make_pairs(x, 2.1 * l0)
+    calls = []
+    first = pairs.cached("k", lambda: calls.append(1) or np.arange(3.0))
+    assert pairs.cached("k", lambda: calls.append(1) or np.zeros(3)) is first and calls == [1]
+    assert pairs.with_kind(pairs.kind.copy()).cached("k", lambda: np.zeros(3)) is first  # the cache is shared
+    ops = operators(l0, 2)
+    n = ops.number_density(pairs)
+    rows = [sum(pairs.w[a:b], 0.0) for a, b in zip(pairs.indptr[:-1], pairs.indptr[1:])]  # in order, as row_sums
+    assert ops.number_density(pairs) is n and np.array_equal(n, rows)
