@@ -185,9 +185,44 @@ def test_bingham_poiseuille_small_dt_gives_the_same_steady_state(registry, tmp_p
                    "round-off: with every solve converged (pressure rtol 1e-8, viscous 1e-10), isph_split's RMS error "
                    "is 0.050 (Jacobi-CG everywhere), 0.057 (SSOR-CG), 0.062 and 0.072 (Jacobi for one of the two "
                    "solves); xiang_chen_split's 0.021-0.039. A difference of 1e-10 a step that grows to 1e-1 in "
-                   "1,600 steps is a growing mode, not investigated yet (docs/performance.md)")
+                   "1,600 steps is a growing mode: a 1e-12 m/s perturbation of u(0) reaches 1e-3 m/s in the plug by t = 2 T "
+                   "for both split forms (isph_split, xiang_chen_split) and stays at 1e-12 for classic MPS "
+                   "(docs/performance.md)")
 def test_bingham_poiseuille_small_dt_isph_split(registry, tmp_path):
     _check_bingham(_bingham_rows(registry, tmp_path, 0.3, 0.001, methods=("isph_split",), dt_over_T=1 / 200))
+
+
+SPLIT_MODE = pytest.mark.xfail(strict=False, reason="the split forms amplify round-off in the Bingham plug to 1e-3-1e-2 "
+                                "m/s (docs/performance.md): the explicit remainder div(mu grad u^T) with the plug's mu is "
+                                "the first suspect")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["mps_implicit", pytest.param("xiang_chen_split", marks=SPLIT_MODE),
+                                    pytest.param("isph_split", marks=SPLIT_MODE)])
+def test_bingham_poiseuille_does_not_amplify_round_off(registry, method):
+    """Two runs of Bingham Poiseuille (y0/h = 0.3, l0 = 1 mm, dt = T/200, 8 T), the second's initial
+    velocity perturbed by 1e-12 m/s: a stable discretisation of a steady flow keeps the runs within
+    round-off of each other (1e-9 m/s, a thousand times the perturbation, against a plug speed of
+    0.085 m/s; classic MPS measured 1.2e-12 at most)."""
+    from mpsph.registry import default_registry
+    from mpsph.runner import build_method
+    from mpsph.simulation import Simulation
+
+    study = bingham_study(registry, 0.3, 0.001, dt_over_T=1 / 200, methods=(method,))
+    leaf = study.variants[0].study
+    scene = leaf.scene.create(default_registry()).build(0.001)
+    sims = [Simulation(scene, density=leaf.fluid.density, rheology=leaf.fluid.rheology.create(registry),
+                       method=build_method(leaf.methods[method], registry), dt=leaf.time.dt, end=leaf.time.end)
+            for _ in range(2)]
+    fluid = sims[0].state.kind == 0
+    sims[1].state.u[fluid, 0] += 1e-12 * np.random.default_rng(0).standard_normal(int(fluid.sum()))
+    worst = 0.0
+    for _ in range(int(round(leaf.time.end / leaf.time.dt))):
+        for sim in sims:
+            sim.step(leaf.time.dt)
+        worst = max(worst, float(np.abs(sims[0].state.u - sims[1].state.u)[fluid].max()))
+    assert worst < 1e-9, f"{method}: the runs drift {worst:.2e} m/s apart"
 
 
 def regularised_profile(y, h, G, tau, mu, m, points=20_001):
