@@ -193,8 +193,8 @@ def test_bingham_poiseuille_small_dt_isph_split(registry, tmp_path):
 
 
 SPLIT_MODE = pytest.mark.xfail(strict=False, reason="the split forms amplify round-off in the Bingham plug to 1e-3-1e-2 "
-                                "m/s (docs/performance.md): the explicit remainder div(mu grad u^T) with the plug's mu is "
-                                "the first suspect")
+                                "m/s (docs/performance.md) through their explicit remainder div(mu grad u^T) with the "
+                                "plug's mu: with it switched off both stay at round-off")
 
 
 @pytest.mark.slow
