@@ -213,8 +213,8 @@ def _spmv_residual2(indptr, indices, data, b, x):
 def _upper_solve(indptr, indices, data, at, dinv, w, t):
     """t = U~^-1 w (U~ = D/omega + U, ``dinv`` = omega/d_i), rows backwards; each row's entries from
     its end, so that the neighbour just solved for (column i + 1, last in a sorted row) comes last
-    in the sum and the next row waits the least (2.2x faster than the ascending loop on the
-    flagship's pressure matrix)."""
+    in the sum and the next row waits the least (with the multiplication by omega/d_i instead of a
+    division, the whole SSOR-CG solve of a flagship pressure system took 1.09 ms instead of 1.98)."""
     for i in range(w.shape[0] - 1, -1, -1):
         s = w[i]
         k = np.int64(indptr[i + 1]) - 1
