@@ -148,11 +148,10 @@ def _correct(x, u, x_n, u_n, acc, kind, dt, trapezoidal):
 @nb.njit(cache=True, parallel=True)
 def _volume_factor(indptr, indices, r, dw, n_i):
     """-V_j W'_ij / r_ij per pair, V_j = 1/n_j (0 at r = 0)."""
-    f = np.zeros(indices.shape[0])
+    f = np.empty(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
         for k in range(indptr[i], indptr[i + 1]):
-            if r[k] > 0.0:
-                f[k] = -(1.0 / n_i[indices[k]]) * dw[k] / r[k]
+            f[k] = -(1.0 / n_i[indices[k]]) * dw[k] / r[k] if r[k] > 0.0 else 0.0
     return f
 
 

@@ -101,10 +101,9 @@ FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
 @nb.njit(cache=True, parallel=True)
 def _mps_weight(r, re):
     """w = re/r - 1 for 0 < r < re (eq. 4), else 0."""
-    w = np.zeros_like(r)
+    w = np.empty_like(r)
     for k in nb.prange(r.size):
-        if 0.0 < r[k] < re:
-            w[k] = re / r[k] - 1.0
+        w[k] = re / r[k] - 1.0 if 0.0 < r[k] < re else 0.0
     return w
 
 
