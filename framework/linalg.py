@@ -198,13 +198,14 @@ def _pcg_jacobi(indptr, indices, data, b, x0, rtol, maxiter, parallel=False):
 
 
 @nb.njit(cache=True)
-def _spmv_residual2(indptr, indices, data, b, x):
-    """|b - A x|^2."""
+def _residual(indptr, indices, data, b, x, r):
+    """r = b - A x (each row's products subtracted from b_i in turn); returns |r|^2."""
     rr = 0.0
     for i in range(b.shape[0]):
         s = b[i]
         for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             s -= data[k] * x[np.uint64(indices[k])]
+        r[i] = s
         rr += s * s
     return rr
 
@@ -249,14 +250,7 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
     tol2 = rtol * rtol * bb
     x = x0.copy()
     r = np.empty(n)
-    for i in range(n):
-        s = b[i]
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            s -= data[k] * x[np.uint64(indices[k])]
-        r[i] = s
-    rr_true = 0.0
-    for i in range(n):
-        rr_true += r[i] * r[i]
+    rr_true = _residual(indptr, indices, data, b, x, r)
     if rr_true <= tol2:
         return x, 0, True
     z = np.empty(n)  # H^-1 U~ x0
@@ -304,7 +298,7 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
             return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it, False
         if rr_new * ratio <= tol2:
             x = _ssor_x(indptr, indices, data, at, dinv, h, z, w)
-            rr_true = _spmv_residual2(indptr, indices, data, b, x)
+            rr_true = _residual(indptr, indices, data, b, x, q)  # q: scratch, formed anew next iteration
             if rr_true <= tol2:
                 return x, it, True
             ratio = rr_true / rr_new

@@ -212,16 +212,19 @@ class MPSOperators(mpsph.OperatorSet):
                              r=pairs.r, coef=(1.0 / rho) * self.dim / n0)[:, :, 0]
 
     def viscous_acceleration(self, pairs, u, mu, rho):
-        return viscous_pairwise(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu, self._laplacian_coef(pairs.re) / rho,
-                                self.params.viscosity_mean == "harmonic", self.params.wall_viscosity == "fluid",
+        return viscous_pairwise(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu, *self._viscous_means(pairs, rho),
                                 np.ascontiguousarray(u, dtype=np.float64))
+
+    def _viscous_means(self, pairs, rho):
+        """(coef, harmonic, wall_fluid) of k_ij = coef mu_ij w_ij: the pairwise mean and the fluid-wall rule."""
+        return (self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
+                self.params.wall_viscosity == "fluid")
 
     def viscous_coefficients(self, pairs, mu, rho):
         """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s), dummy pairs 0: the viscous term is linear in u
         (mu_ij of a fluid-wall pair as ``wall_viscosity`` says)."""
         return viscosity_coefficients(pairs.indptr, pairs.indices, pairs.w, pairs.kind, mu,
-                                     self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
-                                     self.params.wall_viscosity == "fluid")
+                                      *self._viscous_means(pairs, rho))
 
     def explicit_viscous_limit(self, re, nu_max):
         """Forward-Euler bound dt <= 2 / (nu_max |lambda_max|) of the MPS Laplacian on the lattice.

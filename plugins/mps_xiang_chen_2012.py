@@ -277,8 +277,7 @@ class XiangChenOperators(mpsph.OperatorSet):
             mu_all = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (u.shape[0],)))
             acc -= c * self._divergence_of(pairs, self._stress_of(pairs, grad, mu_all, False), rho)
             acc += c * viscous_pairwise(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind, mu_all,
-                                        self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
-                                        False, u)
+                                        *self._viscous_means(pairs, rho), u)
         return acc
 
     def _split(self) -> None:
@@ -295,8 +294,11 @@ class XiangChenOperators(mpsph.OperatorSet):
         """k_ij = (2d/(lambda n0)) mu_ij w_ij / rho (1/s) of L_mu, mu_ij as ``viscosity_mean`` says; dummy pairs 0."""
         mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (pairs.n_particles,)))
         return viscosity_coefficients(pairs.indptr, pairs.indices, self._pair_weight(pairs), pairs.kind, mu,
-                                      self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic",
-                                      False)
+                                      *self._viscous_means(pairs, rho))
+
+    def _viscous_means(self, pairs, rho):
+        """(coef, harmonic, wall_fluid) of L_mu's k_ij = coef mu_ij w_ij (a fluid-wall pair takes the mean too)."""
+        return self._laplacian_coef(pairs.re) / rho, self.params.viscosity_mean == "harmonic", False
 
     def viscous_coefficients(self, pairs, mu, rho):
         """Split form only (``null_mode_damping`` = 1): the k_ij of L_mu (:meth:`viscous_laplacian_coefficients`),
