@@ -227,3 +227,26 @@ def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
     for fast in (_subset_2d(*big, 0.07, ptr), _subset_2d_serial(*big, 0.07)):
         for a, b in zip(_subset(*big, 0.07, ptr), fast):
             assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans(), cutoff=st.floats(0.05, 1.0 / 3.0),
+       clustered=st.booleans())
+def test_the_2d_candidate_build_is_the_general_one_to_the_bit(seed, px, py, cutoff, clustered):
+    """neighbours._candidates_2d (half-width cells, rows filled in ascending order by scattering) gives
+    the general cell search's sorted rows exactly, periodic axes down to three cutoffs a period and
+    unwrapped positions included."""
+    from mpsph.neighbours import _candidates_2d, _grid, _half_cells, _query, _sort_rows
+    rng = np.random.default_rng(seed)
+    n = 300
+    x = rng.normal(0.5, 0.05, (n, 2)) if clustered else rng.uniform(0.0, 1.0, (n, 2))
+    period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
+    x[:, period > 0] += rng.integers(-2, 3, (n, int(np.sum(period > 0))))  # unwrapped images
+    origin = np.zeros(2)
+    indptr, indices, _ = _query(x, x, cutoff, *_grid(x, cutoff, period, origin), period, True)
+    _sort_rows(indptr, indices)
+    half = _half_cells(x, cutoff, period, origin)
+    if half is None:  # a sparse grid: build_candidates takes the general search
+        return
+    got = _candidates_2d(x, cutoff, *half, period)
+    assert np.array_equal(got[0], indptr) and np.array_equal(got[1], indices)
