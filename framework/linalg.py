@@ -544,8 +544,8 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
             m += 1
         col[i] = r if (r >= 0 and not fixed[i]) else -1
     size = indices.shape[0] + m
-    rowptr = np.empty(m + 1, dtype=np.int64)
-    cols = np.empty(size, dtype=np.int64)
+    rowptr = np.empty(m + 1, dtype=np.int32)
+    cols = np.empty(size, dtype=np.int32)
     vals = np.empty(size)
     rowptr[0] = 0
     pos = 0
@@ -574,7 +574,7 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         if r >= 0:
             m += 1
         col[i] = r if (r >= 0 and not fixed[i]) else -1
-    rowptr = np.zeros(m + 1, dtype=np.int64)
+    rowptr = np.zeros(m + 1, dtype=np.int32)
     for i in nb.prange(n):
         row = row_of[i]
         if row < 0:
@@ -587,7 +587,7 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         rowptr[row + 1] = cnt
     for r in range(m):
         rowptr[r + 1] += rowptr[r]
-    cols = np.empty(rowptr[m], dtype=np.int64)
+    cols = np.empty(rowptr[m], dtype=np.int32)
     vals = np.empty(rowptr[m])
     for i in nb.prange(n):
         row = row_of[i]
@@ -615,6 +615,10 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     row and its column is dropped from the other rows, so A stays symmetric and keeps one size.
     Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped.
     """
+    # 32-bit indices, which SciPy would otherwise convert to (a copy and a scan: 92 against 17 us for
+    # the flagship's pressure matrix)
+    if indices.shape[0] + indptr.shape[0] >= 2**31:
+        raise ValueError(f"{indices.shape[0]} pairs: more than a matrix with 32-bit indices holds")
     # one pass on one thread; on more, from PARALLEL_NNZ pairs, two passes over the rows in parallel
     parallel = nb.get_num_threads() > 1 and indices.shape[0] >= PARALLEL_NNZ
     rowptr, cols, vals = (_pairwise_csr_parallel if parallel else _pairwise_csr)(indptr, indices, coef, row_of, fixed,
