@@ -1,0 +1,112 @@
+"""Whole runs of the flagship study: each method to t = 0.6 s, cost per particle-step by stage.
+
+Run from the project folder:
+
+    python studies/benchmarks/bench_run.py [--methods ...] [--spacing 0.01] [--jobs 1] [--out studies/benchmarks/results]
+
+``bench_flagship.py`` times 60 steps near the start of the collapse, when the particles have hardly
+moved: few neighbour-list rebuilds, a pressure solve that converges fast. The issue's target is a
+whole run ("one method's full run to t = 0.6 s"), where the front spreads, the lists are rebuilt
+every 20 steps or so and the solve takes more iterations. This script runs each method of the
+flagship study at one spacing through ``mpsph.runner.run_case`` exactly as ``mpsph run`` does
+(snapshots written, metrics sampled, guards on; figures off), each in a fresh process with numba's
+cache warm, ``--jobs`` at a time (a study run's ``-j``), and writes ``<out>/run.{md,json}``:
+wall-clock seconds of the run, microseconds per particle-step in all and per stage of the time
+loop, pressure-solve iterations per step, neighbour-list rebuilds, and the front at 0.6 s (so that
+a faster run can be checked to give the same answer). Nothing here asserts a time; timings on a
+shared machine are noisy.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+STUDY = HERE.parent / "xiang_chen_2012.yaml"
+STAGES = ("neighbours", "kernel", "wall_velocity", "strain_rate", "viscous", "predict", "free_surface", "pressure",
+          "pressure_assembly", "pressure_solve", "guards", "output")
+
+ONE = """
+import json, sys
+from pathlib import Path
+from mpsph.registry import default_registry
+from mpsph.runner import run_case
+from mpsph.study import load_study
+reg = default_registry()
+study = load_study(sys.argv[1], reg)
+out = run_case(study, sys.argv[2], float(sys.argv[3]), Path(sys.argv[4]), reg, figures=False)
+case = json.loads((Path(sys.argv[4]) / out.row["case"] / "case.json").read_text())
+print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int, float, str, type(None)))},
+                  "stage_seconds": case["stage_seconds"], "solver": case["solver"]}))
+"""
+
+
+def run_one(study: Path, method: str, spacing: float) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.run([sys.executable, "-c", ONE, str(study), method, str(spacing), tmp],
+                              capture_output=True, text=True)
+    if proc.returncode != 0:
+        return {"method": method, "status": f"failed: {proc.stderr.strip().splitlines()[-1:]}"}
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    row = got["row"]
+    per = 1e6 / (row["steps"] * row["particles"])
+    stages = {k: v * per for k, v in got["stage_seconds"].items()}
+    stages["other"] = row["wall_seconds"] * per - sum(stages.values())
+    return {"method": method, "status": row["status"], "particles": row["particles"], "steps": row["steps"],
+            "wall_s": row["wall_seconds"], "us_per_particle_step": row["us_per_particle_step"], "stages": stages,
+            "iterations_per_step": row["mean_pressure_iterations"], "rebuilds": got["solver"]["neighbour_rebuilds"],
+            "front_at_0.6s": row.get("front_at_0.6s")}
+
+
+def _table(rows: list[dict], args) -> str:
+    stages = [s for s in STAGES + ("other",) if any(s in r.get("stages", {}) for r in rows)]
+    lines = [f"# Whole flagship runs to the study's end, l0 = {args.spacing:g} m, {args.jobs} at a time",
+             "", f"{os.cpu_count()} cores, Python {platform.python_version()}; microseconds per particle-step over "
+             "the whole run, by stage of the time loop (exclusive of one another).", "",
+             "| method | particles | steps | run (s) | total | " + " | ".join(stages)
+             + " | CG it./step | rebuilds | front at 0.6 s (m) |", "|" + "---|" * (len(stages) + 8)]
+    for r in rows:
+        if "stages" not in r:
+            lines.append(f"| {r['method']} | {r['status']} |")
+            continue
+        front = r["front_at_0.6s"]
+        lines.append(f"| {r['method']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | "
+                     f"{r['us_per_particle_step']:.2f} | " + " | ".join(f"{r['stages'].get(s, 0.0):.2f}" for s in stages)
+                     + f" | {r['iterations_per_step']:.1f} | {r['rebuilds']} | "
+                     + (f"{front:.10f}" if front is not None else "") + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", nargs="+", default=None, help="methods of the study (default: all)")
+    ap.add_argument("--spacing", type=float, default=0.01, help="l0 in m")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at a time (as mpsph run -j)")
+    ap.add_argument("--study", type=Path, default=STUDY, help="the study file (default: the flagship)")
+    ap.add_argument("--out", type=Path, default=HERE / "results")
+    args = ap.parse_args()
+    from mpsph.study import load_study
+
+    methods = args.methods or list(load_study(args.study).methods)
+    with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
+        rows = list(pool.map(lambda m: run_one(args.study, m, args.spacing), methods))
+    for r in rows:
+        print(f"{r['method']}: " + (f"{r['wall_s']:.1f} s, {r['us_per_particle_step']:.2f} us per particle-step"
+                                    if "stages" in r else r["status"]), flush=True)
+    text = _table(rows, args)
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "run.md").write_text(text)
+    (args.out / "run.json").write_text(json.dumps({"jobs": args.jobs, "spacing_m": args.spacing, "cases": rows},
+                                                  indent=2))
+
+
+if __name__ == "__main__":
+    main()
