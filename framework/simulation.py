@@ -43,6 +43,17 @@ from .walls import TREATMENTS, GhostVelocities, viscous_kinds
 #: beside another job, 5 ms on 1 thread, 0.7 ms on 2 idle cores). ``MPSPH_THREADS`` overrides it.
 SERIAL_BELOW = 20_000
 
+#: An implicit viscous step takes the remainder of a split viscous term (OperatorSet.viscous_remainder)
+#: explicitly from u^n, with mu capped at REMAINDER_CAP x rho x explicit_viscous_limit(re, 1)/dt: the
+#: largest viscosity a forward-Euler step of dt takes. In an incompressible flow the remainder
+#: div(mu grad u^T) = grad u^T . grad mu + mu grad(div u); the second part vanishes but for the discrete
+#: divergence error, which a Bingham plug's mu (1,000 Pa s against 1.5 in the sheared fluid) made an
+#: unstable explicit term: a 1e-12 m/s perturbation of Bingham Poiseuille grew to 1e-3-1e-2 m/s in
+#: 1,600 steps in both split forms (isph_split, xiang_chen_split); capped, it stays below 2e-13
+#: (tests/test_poiseuille.py). The cap acts only where mu exceeds it, which the step could not
+#: take explicitly anyway.
+REMAINDER_CAP = 1.0
+
 
 @numba.njit(cache=True)
 def _fluid_maxima(u, mu, fluid):
@@ -192,6 +203,8 @@ class Simulation:
                 raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
                                  "(viscous_coefficients) with these parameters: use viscous_step: explicit")
             self._viscous_solvers = [SPDSolver("auto", rtol=1e-10) for _ in range(dim)]
+            # the explicit remainder of a split viscous term is stable up to this viscosity x dt / rho
+            self._remainder_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0)
         explicit = "viscous" in self.stages and method.viscous_step == "explicit"
         # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
         self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
@@ -276,8 +289,11 @@ class Simulation:
         with self.timer("viscous_assembly"):
             A = pairwise_matrix(pairs.indptr, pairs.indices, k, row_of, np.zeros(st.n, dtype=bool), 1.0 / dt)
             rhs = st.u[fluid] / dt + self.scene.gravity
-            rest = self.method.operators.viscous_remainder(pairs, u_seen, st.mu, self.rho)
-            if rest is not None:  # the explicit part of a split viscous term, from u^n
+            # the explicit part of a split viscous term, from u^n, with mu capped at the largest viscosity
+            # a forward-Euler step of dt takes (REMAINDER_CAP)
+            mu_cap = REMAINDER_CAP * self.rho * self._remainder_unit / dt
+            rest = self.method.operators.viscous_remainder(pairs, u_seen, np.minimum(st.mu, mu_cap), self.rho)
+            if rest is not None:
                 rhs += rest[fluid]
             if self.moving_walls or self.method.wall_velocity == "mirror":  # walls enter with a known velocity
                 rows = pairs.rows()

@@ -175,31 +175,17 @@ def test_isph_bingham_poiseuille_y0_06_needs_80_across(registry, tmp_path):
 
 def test_bingham_poiseuille_small_dt_gives_the_same_steady_state(registry, tmp_path):
     """dt = T/200 instead of T/20: the body force is inside the implicit solve, so the steady state does
-    not depend on dt (it was u_exact + dt f, 12.6% RMS at T/20, while the core added it after the solve)."""
-    rows = _bingham_rows(registry, tmp_path, 0.3, 0.001, methods=("mps_implicit", "xiang_chen_split"),
+    not depend on dt (it was u_exact + dt f, 12.6% RMS at T/20, while the core added it after the solve).
+    The split forms pass since their explicit remainder sees a capped mu (mpsph.simulation.REMAINDER_CAP):
+    before, a growing mode of the plug left isph_split's RMS error at 0.050-0.072 and xiang_chen_split's
+    at 0.021-0.039, by the linear solvers' round-off."""
+    rows = _bingham_rows(registry, tmp_path, 0.3, 0.001, methods=("mps_implicit", "xiang_chen_split", "isph_split"),
                          dt_over_T=1 / 200)
     _check_bingham(rows)
 
 
-@pytest.mark.xfail(strict=False, reason="at dt = T/200 the split SPH forms' plug depends on the linear solver's "
-                   "round-off: with every solve converged (pressure rtol 1e-8, viscous 1e-10), isph_split's RMS error "
-                   "is 0.050 (Jacobi-CG everywhere), 0.057 (SSOR-CG), 0.062 and 0.072 (Jacobi for one of the two "
-                   "solves); xiang_chen_split's 0.021-0.039. A difference of 1e-10 a step that grows to 1e-1 in "
-                   "1,600 steps is a growing mode: a 1e-12 m/s perturbation of u(0) reaches 1e-3 m/s in the plug by t = 2 T "
-                   "for both split forms (isph_split, xiang_chen_split) and stays at 1e-12 for classic MPS "
-                   "(docs/performance.md)")
-def test_bingham_poiseuille_small_dt_isph_split(registry, tmp_path):
-    _check_bingham(_bingham_rows(registry, tmp_path, 0.3, 0.001, methods=("isph_split",), dt_over_T=1 / 200))
-
-
-SPLIT_MODE = pytest.mark.xfail(strict=False, reason="the split forms amplify round-off in the Bingham plug to 1e-3-1e-2 "
-                                "m/s (docs/performance.md) through their explicit remainder div(mu grad u^T) with the "
-                                "plug's mu: with it switched off both stay at round-off")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["mps_implicit", pytest.param("xiang_chen_split", marks=SPLIT_MODE),
-                                    pytest.param("isph_split", marks=SPLIT_MODE)])
+@pytest.mark.parametrize("method", ["mps_implicit", "xiang_chen_split", "isph_split"])
 def test_bingham_poiseuille_does_not_amplify_round_off(registry, method):
     """Two runs of Bingham Poiseuille (y0/h = 0.3, l0 = 1 mm, dt = T/200, 8 T), the second's initial
     velocity perturbed by 1e-12 m/s: a stable discretisation of a steady flow keeps the runs within
