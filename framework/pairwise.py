@@ -142,6 +142,8 @@ def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows, r=None
     the loop (:func:`over_r_squared` without its pass over the pairs; the same numbers).
     """
     kernel = {2: _gradient_2d, 3: _gradient_3d}.get(rij.shape[1], _gradient_nd)
+    if rij.shape[1] == 2 and phi.shape[1] == 2 and not use_min:
+        kernel = _gradient_2d_vector
     weights = r is not None
     return kernel(indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, phi, use_min, wall_rows)
 
@@ -186,6 +188,39 @@ def _gradient_2d(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, 
                 s1 += fk * rij[k, 1] * diff
             out[i, 0, b] = s0
             out[i, 1, b] = s1
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_2d_vector(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+    """:func:`_gradient_2d` for a 2D vector field (a velocity gradient) without ``use_min``: both
+    components in one pass over the pairs, each pair's factor formed once, the same sums to the bit
+    (the same products added in the same order)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, 2, 2))
+    for i in nb.prange(n):
+        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+            continue
+        b0, b1 = phi[i, 0], phi[i, 1]
+        s00 = 0.0
+        s10 = 0.0
+        s01 = 0.0
+        s11 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            fk = _factor(f, r, coef, weights, k)
+            if kind[j] == 2 or fk == 0.0:
+                continue
+            d0 = phi[j, 0] - b0
+            d1 = phi[j, 1] - b1
+            s00 += fk * rij[k, 0] * d0
+            s10 += fk * rij[k, 1] * d0
+            s01 += fk * rij[k, 0] * d1
+            s11 += fk * rij[k, 1] * d1
+        out[i, 0, 0] = s00
+        out[i, 1, 0] = s10
+        out[i, 0, 1] = s01
+        out[i, 1, 1] = s11
     return out
 
 

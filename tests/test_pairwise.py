@@ -31,6 +31,9 @@ def test_the_2d_pair_loops_are_the_general_ones(seed, use_min, wall_rows):
         np.testing.assert_array_equal(pairwise._gradient_2d(*args, phi, use_min, wall_rows),
                                       pairwise._gradient_nd(*args, phi, use_min, wall_rows))
         np.testing.assert_array_equal(pairwise._divergence_2d(*args, u), pairwise._divergence_nd(*args, u))
+        if not use_min:  # both components of a vector field in one pass
+            np.testing.assert_array_equal(pairwise._gradient_2d_vector(*args, phi, False, wall_rows),
+                                          pairwise._gradient_nd(*args, phi, False, wall_rows))
     np.testing.assert_array_equal(pairwise._apply_pairwise_2d(indptr, indices, kind, f, u, wall_rows),
                                   pairwise._apply_pairwise_nd(indptr, indices, kind, f, u, wall_rows))
 
