@@ -155,6 +155,13 @@ class OperatorSet(Component, ABC):
         """Largest stable forward-Euler dt (s) of the viscous term for kinematic viscosity nu_max (m^2/s)."""
         return np.inf
 
+    def free_surface_viscous_limit(self, re: float, nu_max: float) -> float:
+        """:meth:`explicit_viscous_limit` for particles at a free surface (s), where fewer neighbours can
+        make the operator stiffer (:func:`mpsph.viscous_limits.free_patch_limit` measures it); the core
+        applies it to the particles the free-surface detector flags, with their own viscosity. The
+        default: the same as inside."""
+        return self.explicit_viscous_limit(re, nu_max)
+
 
 class Rheology(Component, ABC):
     """The constitutive law tau = mu(|gamma|) gamma: viscosity (Pa s) from the shear-rate magnitude (1/s).

@@ -56,10 +56,11 @@ REMAINDER_CAP = 1.0
 
 
 @numba.njit(cache=True)
-def _fluid_maxima(u, mu, fluid):
-    """(largest |u|^2 in m^2/s^2, largest mu in Pa s) over the fluid particles (0 if there are none): the
-    inputs of the advection and viscous limits in one pass (0.2 ms in NumPy on the flagship, every step)."""
-    u2, mu_max = 0.0, 0.0
+def _fluid_maxima(u, mu, fluid, surface):
+    """(largest |u|^2 in m^2/s^2, largest mu in Pa s, largest mu at the free surface) over the fluid
+    particles (0 if there are none): the inputs of the advection and viscous limits in one pass (0.2 ms
+    in NumPy on the flagship, every step)."""
+    u2, mu_max, mu_surface = 0.0, 0.0, 0.0
     for i in range(u.shape[0]):
         if fluid[i]:
             s = 0.0
@@ -67,7 +68,9 @@ def _fluid_maxima(u, mu, fluid):
                 s += u[i, a] * u[i, a]
             u2 = max(u2, s)
             mu_max = max(mu_max, mu[i])
-    return u2, mu_max
+            if surface[i]:
+                mu_surface = max(mu_surface, mu[i])
+    return u2, mu_max, mu_surface
 
 
 @numba.njit(cache=True)
@@ -208,6 +211,9 @@ class Simulation:
         explicit = "viscous" in self.stages and method.viscous_step == "explicit"
         # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
         self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
+        # and at the particles the free-surface detector flags (OperatorSet.free_surface_viscous_limit)
+        self._surface_unit = (method.operators.free_surface_viscous_limit(radii["operators"], 1.0)
+                              if explicit and "free_surface" in self.stages else np.inf)
         # mpsph.guards: checked after every step; on a failure last_good(state) gets the last state that passed
         self.guards, self.last_good = Guards(self, guards), last_good
 
@@ -336,12 +342,13 @@ class Simulation:
     def limits(self) -> dict[str, float]:
         """The stability limits (s) at the present state: advection, viscous (explicit steps), acceleration."""
         st = self.state
-        u2, mu_max = _fluid_maxima(st.u, st.mu, st.kind == FLUID)
+        u2, mu_max, mu_surface = _fluid_maxima(st.u, st.mu, st.kind == FLUID, st.surface)
         umax = float(np.sqrt(u2))
         out = {"advection": self.scene.l0 / umax if umax > 0 else np.inf}
         if np.isfinite(self._viscous_unit):
-            nu = float(mu_max) / self.rho
-            out["viscous"] = self._viscous_unit / nu if nu > 0 else np.inf
+            nu, nu_surface = float(mu_max) / self.rho, float(mu_surface) / self.rho
+            out["viscous"] = min(self._viscous_unit / nu if nu > 0 else np.inf,
+                                 self._surface_unit / nu_surface if nu_surface > 0 else np.inf)
         out["acceleration"] = 0.25 * np.sqrt(self.scene.l0 / self._accel_max) if self._accel_max > 0 else np.inf
         return out
 
@@ -350,10 +357,12 @@ class Simulation:
         if self.policy != "fixed" or self.on_limit != "stop" or not np.isfinite(self._viscous_unit):
             return
         nu = self.rheology.max_viscosity() / self.rho
-        limit = self._viscous_unit / nu if nu > 0 else np.inf
+        unit = min(self._viscous_unit, self._surface_unit)  # any particle may be at the surface with mu(0)
+        limit = unit / nu if nu > 0 else np.inf
         if self.dt > limit:
+            where = " at a free surface" if self._surface_unit < self._viscous_unit else ""
             self._fail("time step above the explicit viscous limit", np.array([], dtype=int),
-                       f"dt = {self.dt:g} s > {limit:.4g} s at the largest viscosity {self.rheology.max_viscosity():g} "
+                       f"dt = {self.dt:g} s > {limit:.4g} s{where} at the largest viscosity {self.rheology.max_viscosity():g} "
                        "Pa s (use viscous_step: implicit, a smaller dt, policy: adaptive, or on_limit: continue)")
 
     def time_step(self) -> float:

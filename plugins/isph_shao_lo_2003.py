@@ -62,6 +62,7 @@ from scipy.spatial import cKDTree
 
 import mpsph
 from mpsph.lattice_constants import lattice_density, lattice_offsets
+from mpsph.viscous_limits import free_patch_limit
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
                             viscosity_coefficients, viscous_pairwise)
@@ -193,6 +194,7 @@ class SPHOperators(mpsph.OperatorSet):
     def prepare(self, kernel, l0, dim):
         super().prepare(kernel, l0, dim)
         self._n0: dict[float, float] = {}
+        self._patches: dict[float, float] = {}
         if not kernel.gives_density(l0, dim):
             w0 = kernel.self_weight(2.0 * l0, dim)
             raise mpsph.MpsphError(
@@ -321,6 +323,19 @@ class SPHOperators(mpsph.OperatorSet):
         if self.params.viscous_form == "stress":
             return 1.0 / (nu_max * S)
         return 2.0 / (nu_max * both)
+
+    def free_surface_viscous_limit(self, re, nu_max):
+        """The smaller of :meth:`explicit_viscous_limit` and the bound of free lattice patches
+        (:func:`mpsph.viscous_limits.free_patch_limit`, sides 2 to 8): in 2D at 2.6 l0 0.323 of the
+        lattice bound for the stress form (side 2; 0.543 from side 7 on, the free-surface corner mode
+        that stopped the flagship at 103,719 particles and 0.9 of the lattice bound) and 0.568 for the
+        split form (side 2; 0.710 from side 7 on)."""
+        if nu_max <= 0:
+            return np.inf
+        got = self._patches.get(re)
+        if got is None:
+            got = self._patches[re] = free_patch_limit(self, re)[0]
+        return min(self.explicit_viscous_limit(re, 1.0), got) / nu_max
 
 
 # ----------------------------------------------------------------------------- pressure

@@ -92,6 +92,7 @@ import mpsph
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
+from mpsph.viscous_limits import free_patch_limit, viscous_jacobian
 
 FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
 
@@ -363,48 +364,17 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def jacobian(self, pairs) -> np.ndarray:
         """The dense matrix J (1/m^2) of u -> viscous_acceleration(pairs, u, mu = 1, rho = 1) on the FLUID
-        particles of ``pairs`` (the others held at u = 0), ordered (particle, component): per unit nu."""
-        d = pairs.rij.shape[1]
-        fluid = np.flatnonzero(pairs.kind == FLUID)
-        n = pairs.n_particles
-        mu = np.ones(n)
-        J = np.zeros((fluid.size * d, fluid.size * d))
-        u = np.zeros((n, d))
-        for c in range(fluid.size * d):
-            p, b = fluid[c // d], c % d
-            u[p, b] = 1.0
-            J[:, c] = self.viscous_acceleration(pairs, u, mu, 1.0)[fluid].ravel()
-            u[p, b] = 0.0
-        return J
+        particles of ``pairs``, ordered (particle, component): per unit nu (:func:`mpsph.viscous_limits.viscous_jacobian`)."""
+        return viscous_jacobian(self, pairs)
 
     def free_patch_limit(self, re: float) -> tuple[float, int]:
         """(dt nu, side): the forward-Euler bound (m^2) of the stiffest free square (cubic) lattice patch of
-        2 to 8 (2D) or 2 to 4 (3D) particles a side, and that side.
-
-        A free surface lowers S_i, so eq. (8) is stiffer there than inside the lattice. Each patch's
-        operator is measured with :meth:`jacobian`; an eigenvalue lambda (per unit nu) with a negative real
-        part is stable for dt nu <= -2 Re(lambda)/|lambda|^2 (eigenvalues with Re >= 0 grow for any dt).
-        """
-        from mpsph.neighbours import NeighbourSearch
-
+        2 to 8 (2D) or 2 to 4 (3D) particles a side, and that side (:func:`mpsph.viscous_limits.free_patch_limit`).
+        A free surface lowers S_i, so eq. (8) is stiffer there than inside the lattice."""
         got = self._patches.get(re)
-        if got is not None:
-            return got
-        l0, d = self.l0, self.dim
-        best = (np.inf, 0)
-        for side in range(2, 9) if d == 2 else range(2, 5):
-            x = mpsph.lattice(np.zeros(d), np.full(d, side * l0), l0)
-            indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
-            pairs = mpsph.Pairs(re, indptr, indices, rij, r, self.kernel.weight(r, re, d),
-                                self.kernel.derivative(r, re, d), np.zeros(len(x), np.int8))
-            ev = np.linalg.eigvals(self.jacobian(pairs))
-            ev = ev[ev.real < 0.0]
-            if ev.size:
-                bound = float(np.min(-2.0 * ev.real / np.abs(ev) ** 2))
-                if bound < best[0]:
-                    best = (bound, side)
-        self._patches[re] = best
-        return best
+        if got is None:
+            got = self._patches[re] = free_patch_limit(self, re)
+        return got
 
     def explicit_viscous_limit(self, re, nu_max):
         """Forward-Euler bound of eq. (8) for kinematic viscosity nu_max (m^2/s), s.

@@ -13,7 +13,10 @@
 #   classic MPS (re = 3.1 l0)   1.00 l0^2/nu: 1.71e-3 / 1.71e-4 s at l0 = 0.01 m, 4.28e-4 / 4.28e-5 s at 0.005,
 #                               1.07e-4 / 1.07e-5 s at 0.0025, 2.68e-5 / 2.68e-6 s at 0.00125
 #   Xiang-Chen split (3.1 l0)   0.76 l0^2/nu: 1.30e-3 / 1.30e-4, 3.26e-4 / 3.26e-5, 8.15e-5 / 8.15e-6, 2.04e-5 / 2.04e-6 s
-#   ISPH split (2.6 l0)         0.60 l0^2/nu: 1.02e-3 / 1.02e-4, 2.56e-4 / 2.56e-5, 6.39e-5 / 6.39e-6, 1.60e-5 / 1.60e-6 s
+#   ISPH split (2.6 l0)         0.60 l0^2/nu inside, 0.34 at a free surface (the stiffest free lattice
+#                               patch, mpsph.viscous_limits; the limit a run checks takes the surface
+#                               particles' own mu): 5.81e-4 / 5.81e-5, 1.45e-4 / 1.45e-5, 3.63e-5 / 3.63e-6,
+#                               9.08e-6 / 9.08e-7 s at mu_0 everywhere (at rest)
 # so at dt = 1e-4 s the classic MPS step is stable down to l0 = sqrt(1e-4 nu_0 / 1.00) = 2.41 mm at
 # mu_0 = 1000 mu_B (REFERENCE.md section 7: 2.4 mm) and only at 0.01 m at 1e4 mu_B (limit 4.3e-5 s at
 # 0.005 m, REFERENCE: unstable there); the split forms are stiffer (ISPH's 2.6 l0 kernel most).

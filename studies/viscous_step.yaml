@@ -6,10 +6,13 @@
 # methods whose viscous forms have an implicit step (classic MPS, the split SPH-kernel MPS of Xiang &
 # Chen and the split ISPH; the paper's eq. 8 and Shao & Lo's stress form have none), each with an
 # explicit and an implicit viscous step: the two runs of a pair differ only in time integration.
-# At l0 = 0.01 m the explicit step is stable for both plateaus (studies/stability.yaml: limits
-# 1.71e-3 / 1.30e-3 / 1.02e-3 s at mu_0 = 1e3 mu_B and 1.71e-4 / 1.30e-4 / 1.02e-4 s at 1e4 mu_B for
-# classic MPS / Xiang-Chen split / ISPH split, all above dt = 1e-4 s), so every pair compares two
-# stable runs. The report's front-position table gives the front of each run at 0.1, 0.3 and 0.6 s.
+# At l0 = 0.01 m the explicit step is within its limits for both plateaus but one (studies/stability.yaml:
+# limits 1.71e-3 / 1.30e-3 / 5.81e-4 s at mu_0 = 1e3 mu_B and 1.71e-4 / 1.30e-4 / 5.81e-5 s at 1e4 mu_B
+# for classic MPS / Xiang-Chen split / ISPH split, the last at a free surface): explicit ISPH at 1e4
+# mu_B is refused, as dt = 1e-4 s is above its free-surface bound (the lattice bound, 1.02e-4 s, let it
+# run, stable only because the Cross fluid shear-thins at the corner, docs/performance.md); every other
+# pair compares two stable runs. The report's front-position table gives the front of each run at 0.1,
+# 0.3 and 0.6 s.
 #
 # Run: mpsph run studies/viscous_step.yaml (12 cases of about 3 minutes each on one core).
 name: viscous_step

@@ -63,7 +63,7 @@ def test_a_fixed_explicit_step_is_refused_exactly_where_dt_is_above_the_operator
     study = row_study(registry, 0, methods=["mps_explicit", "xc_explicit", "isph_explicit"], resolutions=[spacing],
                       sweep={"fluids.cross.rheology.plateau_ratio": [ratio]})
     nu = ratio * 0.07 / 1200.0
-    limits = {"mps_explicit": MPS_LIMIT, "xc_explicit": 0.761, "isph_explicit": 0.596}  # l0^2/nu, studies/stability.yaml
+    limits = {"mps_explicit": MPS_LIMIT, "xc_explicit": 0.761, "isph_explicit": 0.339}  # l0^2/nu, studies/stability.yaml
     leaf = study.variants[0].study
     scene = leaf.scene.create(registry).build(spacing)
     for label, spec in leaf.methods.items():
@@ -111,13 +111,16 @@ def test_told_to_go_on_past_the_limit_the_ringing_explicit_step_is_caught_by_the
     assert implicit["status"] == "finished"
 
 
-def test_near_its_limit_the_explicit_step_is_stable_and_does_not_ring(registry, tmp_path):
-    """At l0 = 0.01 m and 1e4 mu_B, dt = 1e-4 s is 0.58, 0.77 and 0.98 of the three explicit limits, where
-    the fastest viscous mode changes sign every step but decays: the oscillation guard watches (dt above
-    half the limit) and no particle rings for more than a few steps (guards.py: at most 7 in every stable run)."""
-    study = row_study(registry, 0, methods=["mps_explicit", "xc_explicit", "isph_explicit"], resolutions=[0.01],
+@pytest.mark.parametrize("methods, ratio", [(["mps_explicit", "xc_explicit"], 1e4), (["isph_explicit"], 5690.0)])
+def test_near_its_limit_the_explicit_step_is_stable_and_does_not_ring(registry, tmp_path, methods, ratio):
+    """At l0 = 0.01 m, dt = 1e-4 s is 0.58 and 0.77 of the MPS and SPH-kernel MPS limits at 1e4 mu_B and
+    0.98 of ISPH's at 5,690 mu_B (its free-surface bound, 0.568 of the lattice's: the lattice bound alone
+    let it run at 0.98 of that at 1e4 mu_B, stable only because the corner shear-thins), where the fastest
+    viscous mode changes sign every step but decays: the oscillation guard watches (dt above half the
+    limit) and no particle rings for more than a few steps (guards.py: at most 7 in every stable run)."""
+    study = row_study(registry, 0, methods=methods, resolutions=[0.01],
                       time={"end": 0.02, "samples": 0.02, "snapshots": [0.02]},
-                      sweep={"fluids.cross.rheology.plateau_ratio": [1e4]})
+                      sweep={"fluids.cross.rheology.plateau_ratio": [ratio]})
     for label, row in rows_by_method(run_study(study, tmp_path, quiet=True)).items():
         assert row["status"] == "finished", (label, row["diagnosis"])
         assert row["dt_limit_viscous_min"] > 1e-4 and row["guard_oscillation_steps_max"] <= 7, label
