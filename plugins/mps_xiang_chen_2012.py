@@ -134,6 +134,38 @@ def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
     return out
 
 
+@nb.njit(cache=True, parallel=True)
+def _stress_divergence_2d(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
+    """:func:`_stress_divergence` written out for two dimensions, the sums in scalars: the same sums to
+    the bit (the same products added in the same order), 0.176 -> 0.078 us per particle-step on the
+    flagship at t = 0.3 s (cProfile, one thread; the general loop allocated its accumulator in every row)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, 2))
+    for i in nb.prange(n):
+        if kind[i] != 0:
+            continue
+        t00, t01, t10, t11 = tau[i, 0, 0], tau[i, 0, 1], tau[i, 1, 0], tau[i, 1, 1]
+        den = self_w
+        s0 = 0.0
+        s1 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            den += w[k]
+            j = indices[k]
+            if kind[j] == 2 or r[k] == 0.0:
+                continue
+            f = -dw[k] / r[k]
+            g0 = f * rij[k, 0]
+            s0 += (t00 + tau[j, 0, 0]) * g0
+            s1 += (t01 + tau[j, 0, 1]) * g0
+            g1 = f * rij[k, 1]
+            s0 += (t10 + tau[j, 1, 0]) * g1
+            s1 += (t11 + tau[j, 1, 1]) * g1
+        if den > 0.0:
+            out[i, 0] = coef * s0 / den
+            out[i, 1] = coef * s1 / den
+    return out
+
+
 # ----------------------------------------------------------------------------- the operator set
 
 class XiangChenOperators(mpsph.OperatorSet):
@@ -262,8 +294,9 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
-        return _stress_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw, pairs.kind,
-                                  tau, self_w, 1.0 / rho)
+        kernel = _stress_divergence_2d if pairs.rij.shape[1] == 2 else _stress_divergence
+        return kernel(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw, pairs.kind, tau, self_w,
+                      1.0 / rho)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         """(1/rho) <div tau>_i of eq. (8); with ``null_mode_damping`` c > 0 plus c (L_mu u - D_mu u)/rho,

@@ -614,3 +614,20 @@ def test_the_plugins_are_registered_through_entry_points(registry):
                      "viscosity_mean"]
     with pytest.raises(Exception):
         XiangChenOperators(gradient_weight="spline")  # unknown choices are errors
+
+
+def test_the_2d_stress_divergence_is_the_general_one_to_the_bit():
+    """mps_xiang_chen_2012._stress_divergence_2d (scalar sums) gives the general loop's sums exactly on a
+    random cloud with all three kinds, a zero distance and a non-symmetric tau."""
+    from mpsph_plugins.mps_xiang_chen_2012 import _stress_divergence, _stress_divergence_2d
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.0, 1.0, (400, 2))
+    x[1] = x[0]  # a pair at r = 0
+    re = 0.12
+    indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
+    kernel = CubicSpline()
+    w, dw = kernel.weight(r, re, 2), kernel.derivative(r, re, 2)
+    kind = rng.choice(np.array([FLUID, WALL, DUMMY], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
+    tau = rng.normal(size=(len(x), 2, 2))
+    args = (indptr, indices, rij, r, w, dw, kind, tau, 0.7, 1.3)
+    np.testing.assert_array_equal(_stress_divergence_2d(*args), _stress_divergence(*args))
