@@ -386,6 +386,10 @@ class Simulation:
             for name in ("advection", "viscous"):
                 if dt > limits.get(name, np.inf):
                     fluid = np.flatnonzero(st.kind == FLUID)
+                    surface = fluid[st.surface[fluid]]
+                    if name == "viscous" and surface.size and self._surface_unit * st.mu[fluid].max() \
+                            < self._viscous_unit * st.mu[surface].max():
+                        fluid = surface  # the free-surface bound is the one passed: its stiffest particle
                     worst = fluid[np.argmax(np.linalg.norm(st.u[fluid], axis=1) if name == "advection"
                                             else st.mu[fluid])]
                     self._fail(f"time step above the {name} limit", np.array([worst]),
