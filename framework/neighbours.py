@@ -3,9 +3,10 @@
 A candidate list is built with cutoff ``re_max + skin`` by binning particles into cells at least
 that size (a dense grid with a counting sort; a binary search on the sorted cell keys when a
 particle far away would make the grid huge); in 2D into cells half that size, whose stencil is five
-runs of consecutive cells, the rows filled in ascending order without a sort. Until some particle has moved more than ``skin / 2``
-since that build, the pairs of any radius ``re <= re_max`` are the candidates closer than ``re``:
-filtering is one pass over the candidates, rebuilding is one pass over the cells.
+runs of consecutive cells, the rows filled in ascending order without a sort. Until some particle
+has moved more than ``skin / 2`` since that build, the pairs of any radius ``re <= re_max`` are the
+candidates closer than ``re``: filtering is one pass over the candidates, rebuilding is one pass
+over the cells.
 
 Periodic axes (``period[a] > 0``, the box [origin, origin + period)) wrap the cells around and
 use the minimum-image distance, so positions need not be wrapped for the search to be right.
@@ -364,7 +365,8 @@ def _candidates_2d(x, cutoff, lo, size, dims, period):
     """All pairs closer than cutoff in 2D as CSR with ascending rows, from cells at least cutoff/2 wide
     (a stencil of 5 columns, each one run of consecutive cells in the particles' sorted order) on one
     thread: the rows are filled by scattering each particle j, in ascending order, into the rows of
-    its neighbours, so they come out sorted. The same pairs as :func:`_query` and :func:`_sort_rows`."""
+    its neighbours, so they come out sorted. The same pairs as :func:`_query` and :func:`_sort_rows`
+    (the separation is taken as x_i - x_j, whose square is the same, minimum image included)."""
     n = x.shape[0]
     c2 = cutoff * cutoff
     px, py = period[0], period[1]
