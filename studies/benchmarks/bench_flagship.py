@@ -23,6 +23,7 @@ medians. Nothing here asserts a time.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
 import platform
@@ -216,6 +217,11 @@ def main() -> None:
     registry = default_registry()
     study = load_study(args.study, registry)
     methods = args.methods or list(study.methods)
+    for m in methods:
+        if m not in study.methods:
+            near = difflib.get_close_matches(m, list(study.methods), n=1)
+            ap.error(f"{args.study}: no method {m!r}" + (f" (did you mean {near[0]!r}?)" if near else "")
+                     + f"; the study's methods: {', '.join(study.methods)}")
     machine = {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(), "threading_layer": None,
                "python": platform.python_version(), "numba": numba.__version__, "platform": platform.platform()}
     rows = []

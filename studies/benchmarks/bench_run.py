@@ -19,6 +19,7 @@ shared machine are noisy.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
 import platform
@@ -53,7 +54,8 @@ def run_one(study: Path, method: str, spacing: float) -> dict:
         proc = subprocess.run([sys.executable, "-c", ONE, str(study), method, str(spacing), tmp],
                               capture_output=True, text=True)
     if proc.returncode != 0:
-        return {"method": method, "status": f"failed: {proc.stderr.strip().splitlines()[-1:]}"}
+        last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
+        return {"method": method, "status": f"failed: {last}"}
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     row = got["row"]
     per = 1e6 / (row["steps"] * row["particles"])
@@ -94,7 +96,13 @@ def main() -> None:
     args = ap.parse_args()
     from mpsph.study import load_study
 
-    methods = args.methods or list(load_study(args.study).methods)
+    known = list(load_study(args.study).methods)
+    methods = args.methods or known
+    for m in methods:
+        if m not in known:
+            near = difflib.get_close_matches(m, known, n=1)
+            ap.error(f"{args.study}: no method {m!r}" + (f" (did you mean {near[0]!r}?)" if near else "")
+                     + f"; the study's methods: {', '.join(known)}")
     with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
         rows = list(pool.map(lambda m: run_one(args.study, m, args.spacing), methods))
     for r in rows:
