@@ -53,8 +53,13 @@ AUTO_AMG_THRESHOLD = 5_000
 # steps, warm start extrapolated, rtol 1e-8, one thread), CG iterations for omega = 1.0 / 1.2 / 1.4:
 # traditional_mps 13/12/11, xiang_chen 12/12/13, xiang_chen_fs31 13/12/11, isph 15/15/16 at
 # 2,624 unknowns (Jacobi-CG 27, 20, 27, 33); traditional_mps 20/17/16 and isph 36/31/27 at 11,879
-# (Jacobi-CG 42 and 78). 1.2 is within one iteration of the best at the flagship's size.
-SSOR_OMEGA = 1.2
+# (Jacobi-CG 42 and 78). Later in a run the systems are harder and prefer a larger omega: at t = 0.3-0.45 s
+# (ten consecutive systems each) 16.4/15.0 (1.2/1.4) for traditional_mps and 38.4/35.2 for isph,
+# 1.5 within 0.3 of 1.4 and 1.6 worse; whole flagship runs to 0.6 s (studies/benchmarks/bench_run.py),
+# mean iterations a step at 1.2 and 1.4: traditional_mps 17.0/15.5, xiang_chen 16.1/15.2,
+# xiang_chen_fs31 17.4/16.2, xiang_chen_split 14.4/13.2, isph 38.4/35.3, isph_split 36.0/32.5, the
+# fronts at 0.6 s within 2e-5 of each other.
+SSOR_OMEGA = 1.4
 
 # The numba CG runs the SpMV rows in parallel (prange) from this many stored entries on, when
 # numba has more than one thread. Speed-up of a whole solve on 2 threads (3 runs, idle machine):
