@@ -206,11 +206,12 @@ class Simulation:
                 raise ValueError(f"operator set {method.operators.name!r} has no linear viscous form "
                                  "(viscous_coefficients) with these parameters: use viscous_step: explicit")
             self._viscous_solvers = [SPDSolver("auto", rtol=1e-10) for _ in range(dim)]
-            # the explicit remainder of a split viscous term is stable up to this viscosity x dt / rho
-            self._remainder_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0)
-        explicit = "viscous" in self.stages and method.viscous_step == "explicit"
-        # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s
-        self._viscous_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if explicit else np.inf
+        viscous = "viscous" in self.stages
+        explicit = viscous and method.viscous_step == "explicit"
+        # the explicit limits scale as 1/nu: computed once for nu = 1 m^2/s; an explicit step is held to
+        # it, an implicit one caps the mu of its explicit remainder with it (REMAINDER_CAP)
+        self._remainder_unit = method.operators.explicit_viscous_limit(radii["operators"], 1.0) if viscous else np.inf
+        self._viscous_unit = self._remainder_unit if explicit else np.inf
         # and at the particles the free-surface detector flags (OperatorSet.free_surface_viscous_limit)
         self._surface_unit = (method.operators.free_surface_viscous_limit(radii["operators"], 1.0)
                               if explicit and "free_surface" in self.stages else np.inf)

@@ -62,10 +62,10 @@ from scipy.spatial import cKDTree
 
 import mpsph
 from mpsph.lattice_constants import lattice_density, lattice_offsets
-from mpsph.viscous_limits import free_patch_limit
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
                             viscosity_coefficients, viscous_pairwise)
+from mpsph.viscous_limits import free_patch_limit
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 
