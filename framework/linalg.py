@@ -624,8 +624,11 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     # the flagship's pressure matrix)
     if indices.shape[0] + indptr.shape[0] >= 2**31:
         raise ValueError(f"{indices.shape[0]} pairs: more than a matrix with 32-bit indices holds")
-    # one pass on one thread; on more, from PARALLEL_NNZ pairs, two passes over the rows in parallel
-    parallel = nb.get_num_threads() > 1 and indices.shape[0] >= PARALLEL_NNZ
+    # one pass; from three threads and PARALLEL_NNZ pairs, two passes over the rows in parallel. The two
+    # passes do twice the work, so two threads do not pay for them: a jittered lattice at 4.1 l0, one
+    # pass on one thread against two passes on two, 0.49 against 0.66 ms (3,249 particles), 8.7 against
+    # 8.9 ms (51,529), 16.7 against 17.5 ms (103,684) (medians, 17 December)
+    parallel = nb.get_num_threads() > 2 and indices.shape[0] >= PARALLEL_NNZ
     rowptr, cols, vals = (_pairwise_csr_parallel if parallel else _pairwise_csr)(indptr, indices, coef, row_of, fixed,
                                                                                  float(diagonal))
     m = rowptr.shape[0] - 1

@@ -16,7 +16,6 @@ The stages that ran are recorded in :attr:`Simulation.stages`.
 """
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,14 +33,10 @@ from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
 from .scene import SceneData
 from .state import FLUID, State
+from .threads import SERIAL_BELOW, threads_for, tuner_for  # noqa: F401  (SERIAL_BELOW, threads_for: public here too)
 from .walls import TREATMENTS, GhostVelocities, viscous_kinds
 
 
-#: Below this many particles a run uses one numba thread: the parallel regions of a step are too
-#: short to pay for waking a second thread, and spinning threads collapse when another process
-#: holds the cores (measured here: one neighbour filter of 4,896 particles took 36 ms on 2 threads
-#: beside another job, 5 ms on 1 thread, 0.7 ms on 2 idle cores). ``MPSPH_THREADS`` overrides it.
-SERIAL_BELOW = 20_000
 
 #: An implicit viscous step takes the remainder of a split viscous term (OperatorSet.viscous_remainder)
 #: explicitly from u^n, with mu capped at REMAINDER_CAP x rho x explicit_viscous_limit(re, 1)/dt: the
@@ -82,15 +77,6 @@ def _predict(x, u, acc, fluid, gravity, dt):
             for a in range(x.shape[1]):
                 u[i, a] += dt * (acc[i, a] + gravity[a])
                 x[i, a] += dt * u[i, a]
-
-
-def threads_for(n_particles: int) -> int:
-    """Numba threads for a run of n particles: MPSPH_THREADS if set, else 1 below SERIAL_BELOW."""
-    env = os.environ.get("MPSPH_THREADS")
-    available = numba.config.NUMBA_NUM_THREADS
-    if env:
-        return max(1, min(int(env), available))
-    return 1 if n_particles < SERIAL_BELOW else available
 
 
 @dataclass
@@ -176,6 +162,7 @@ class Simulation:
         self.dt_min = float(dt_min) if dt_min is not None else self.dt / 1000.0
         self._accel_max = 0.0
         self.limit_minima: dict[str, float] = {}
+        self._tuner = None  # set by run() (mpsph.threads.tuner_for)
         l0, dim = scene.l0, scene.dim
         self._gravity = np.ascontiguousarray(np.broadcast_to(np.asarray(scene.gravity, dtype=np.float64), (dim,)))
         self._no_gravity = np.zeros(dim)
@@ -402,6 +389,7 @@ class Simulation:
     def run(self, progress: Callable[[float, float, int], None] | None = None) -> RunResult:
         threads = numba.get_num_threads()
         numba.set_num_threads(threads_for(self.state.n))
+        self._tuner = tuner_for(self.state.n)  # None: the count stays fixed (mpsph.threads)
         try:
             return self._run(progress)
         finally:
@@ -415,6 +403,7 @@ class Simulation:
         snapshots, recorded = set(self.snapshot_times), set(self.record_times)
         sample_set = set(samples)
         iters, unconverged, solves = 0, 0, 0
+        tuner = self._tuner
         start = time.perf_counter()
         status, diagnosis = "finished", None
         good = st.copy()  # the last state that passed the guards
@@ -438,7 +427,11 @@ class Simulation:
                 if t_event <= 0.0:
                     continue
                 while st.t < t_event - 1e-12:
+                    if tuner is not None:
+                        tuner.begin()
                     info = self.advance(t_event)
+                    if tuner is not None:
+                        tuner.end()
                     iters += info.iterations
                     solves += 1
                     unconverged += 0 if info.converged else 1
@@ -469,5 +462,6 @@ class Simulation:
                   "neighbour_rebuilds": self.search.builds}
         extra = {f"dt_limit_{k}_min": (float(v) if np.isfinite(v) else None) for k, v in self.limit_minima.items()}
         extra |= self.guards.summary()
+        extra |= tuner.summary() if tuner is not None else {"threads": numba.get_num_threads(), "thread_trials": 0}
         return RunResult(status, st.step, wall, series, list(self.stages), dict(self.timer.totals), solver,
                          diagnosis, st, extra)

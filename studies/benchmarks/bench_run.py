@@ -49,10 +49,13 @@ print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int
 """
 
 
-def run_one(study: Path, method: str, spacing: float) -> dict:
+def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
+    env = dict(os.environ)
+    if jobs > 1:  # as mpsph run -j: the cores shared among the runs, a fixed count each
+        env.setdefault("MPSPH_THREADS", str(max(1, (os.cpu_count() or 1) // jobs)))
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run([sys.executable, "-c", ONE, str(study), method, str(spacing), tmp],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
         return {"method": method, "status": f"failed: {last}"}
@@ -64,22 +67,25 @@ def run_one(study: Path, method: str, spacing: float) -> dict:
     return {"method": method, "status": row["status"], "particles": row["particles"], "steps": row["steps"],
             "wall_s": row["wall_seconds"], "us_per_particle_step": row["us_per_particle_step"], "stages": stages,
             "iterations_per_step": row["mean_pressure_iterations"], "rebuilds": got["solver"]["neighbour_rebuilds"],
-            "front_at_0.6s": row.get("front_at_0.6s")}
+            "front_at_0.6s": row.get("front_at_0.6s"), "threads": row.get("threads"),
+            "thread_trials": row.get("thread_trials")}
 
 
 def _table(rows: list[dict], args) -> str:
     stages = [s for s in STAGES + ("other",) if any(s in r.get("stages", {}) for r in rows)]
     lines = [f"# Whole flagship runs to the study's end, l0 = {args.spacing:g} m, {args.jobs} at a time",
              "", f"{os.cpu_count()} cores, Python {platform.python_version()}; microseconds per particle-step over "
-             "the whole run, by stage of the time loop (exclusive of one another).", "",
-             "| method | particles | steps | run (s) | total | " + " | ".join(stages)
-             + " | CG it./step | rebuilds | front at 0.6 s (m) |", "|" + "---|" * (len(stages) + 8)]
+             "the whole run, by stage of the time loop (exclusive of one another); threads: the count most "
+             "steps ran on (mpsph.threads: timed trials, their number in brackets, unless MPSPH_THREADS fixes it).", "",
+             "| method | particles | threads | steps | run (s) | total | " + " | ".join(stages)
+             + " | CG it./step | rebuilds | front at 0.6 s (m) |", "|" + "---|" * (len(stages) + 9)]
     for r in rows:
         if "stages" not in r:
             lines.append(f"| {r['method']} | {r['status']} |")
             continue
         front = r["front_at_0.6s"]
-        lines.append(f"| {r['method']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | "
+        lines.append(f"| {r['method']} | {r['particles']} | {r['threads']} ({r['thread_trials']}) | {r['steps']} | "
+                     f"{r['wall_s']:.1f} | "
                      f"{r['us_per_particle_step']:.2f} | " + " | ".join(f"{r['stages'].get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['iterations_per_step']:.1f} | {r['rebuilds']} | "
                      + (f"{front:.10f}" if front is not None else "") + " |")
@@ -104,7 +110,7 @@ def main() -> None:
             ap.error(f"{args.study}: no method {m!r}" + (f" (did you mean {near[0]!r}?)" if near else "")
                      + f"; the study's methods: {', '.join(known)}")
     with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
-        rows = list(pool.map(lambda m: run_one(args.study, m, args.spacing), methods))
+        rows = list(pool.map(lambda m: run_one(args.study, m, args.spacing, args.jobs), methods))
     for r in rows:
         print(f"{r['method']}: " + (f"{r['wall_s']:.1f} s, {r['us_per_particle_step']:.2f} us per particle-step"
                                     if "stages" in r else r["status"]), flush=True)
