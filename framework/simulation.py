@@ -462,6 +462,7 @@ class Simulation:
                   "neighbour_rebuilds": self.search.builds}
         extra = {f"dt_limit_{k}_min": (float(v) if np.isfinite(v) else None) for k, v in self.limit_minima.items()}
         extra |= self.guards.summary()
-        extra |= tuner.summary() if tuner is not None else {"threads": numba.get_num_threads(), "thread_trials": 0}
+        extra |= tuner.summary() if tuner is not None else {"threads": numba.get_num_threads(), "thread_trials": 0,
+                                                                 "thread_time_ratio": None}
         return RunResult(status, st.step, wall, series, list(self.stages), dict(self.timer.totals), solver,
                          diagnosis, st, extra)

@@ -116,7 +116,11 @@ class ThreadTuner:
         if self._key is not None:
             self._blocks[self._key] = self._blocks.get(self._key, 0.0) + seconds
 
-    def summary(self) -> dict[str, int]:
-        """{"threads": the count most steps ran on, "thread_trials": trials so far}."""
+    def summary(self) -> dict[str, float | None]:
+        """{"threads": the count most steps ran on, "thread_trials": trials so far, "thread_time_ratio": the
+        median over the trials of (seconds a step on the most threads) / (on the fewest), None before one}."""
         most = self.steps_on.most_common(1)
-        return {"threads": most[0][0] if most else self.chosen, "thread_trials": len(self.trials)}
+        lo, hi = min(self.choices), max(self.choices)
+        ratios = [t[hi] / t[lo] for _, t in self.trials if t[lo] > 0]
+        return {"threads": most[0][0] if most else self.chosen, "thread_trials": len(self.trials),
+                "thread_time_ratio": float(np.median(ratios)) if ratios else None}

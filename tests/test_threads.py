@@ -60,7 +60,7 @@ def test_the_tuner_keeps_the_faster_count_and_measures_again(two_threads, cost, 
     # every step counted on the threads it ran on: the warm-up on choices[0], each trial half and half
     assert tuner.steps_on[1] + tuner.steps_on[2] == 4 + 2 * trial + 21
     assert tuner.steps_on[3 - expected] == 2 * trial // 2 + (4 if expected == 2 else 0)
-    assert tuner.summary() == {"threads": expected, "thread_trials": 2}
+    assert tuner.summary() == {"threads": expected, "thread_trials": 2, "thread_time_ratio": cost[2] / cost[1]}
 
 
 def test_a_slow_block_on_the_faster_count_does_not_decide_alone(two_threads):

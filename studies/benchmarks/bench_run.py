@@ -68,7 +68,7 @@ def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
             "wall_s": row["wall_seconds"], "us_per_particle_step": row["us_per_particle_step"], "stages": stages,
             "iterations_per_step": row["mean_pressure_iterations"], "rebuilds": got["solver"]["neighbour_rebuilds"],
             "front_at_0.6s": row.get("front_at_0.6s"), "threads": row.get("threads"),
-            "thread_trials": row.get("thread_trials")}
+            "thread_trials": row.get("thread_trials"), "thread_time_ratio": row.get("thread_time_ratio")}
 
 
 def _table(rows: list[dict], args) -> str:
@@ -76,7 +76,8 @@ def _table(rows: list[dict], args) -> str:
     lines = [f"# Whole flagship runs to the study's end, l0 = {args.spacing:g} m, {args.jobs} at a time",
              "", f"{os.cpu_count()} cores, Python {platform.python_version()}; microseconds per particle-step over "
              "the whole run, by stage of the time loop (exclusive of one another); threads: the count most "
-             "steps ran on (mpsph.threads: timed trials, their number in brackets, unless MPSPH_THREADS fixes it).", "",
+             "steps ran on (mpsph.threads: timed trials unless MPSPH_THREADS fixes it; in brackets their number and "
+             "the median of (time a step on all threads) / (on one)).", "",
              "| method | particles | threads | steps | run (s) | total | " + " | ".join(stages)
              + " | CG it./step | rebuilds | front at 0.6 s (m) |", "|" + "---|" * (len(stages) + 9)]
     for r in rows:
@@ -84,7 +85,9 @@ def _table(rows: list[dict], args) -> str:
             lines.append(f"| {r['method']} | {r['status']} |")
             continue
         front = r["front_at_0.6s"]
-        lines.append(f"| {r['method']} | {r['particles']} | {r['threads']} ({r['thread_trials']}) | {r['steps']} | "
+        ratio = r.get("thread_time_ratio")
+        trials = f"{r['thread_trials']}" + (f", {ratio:.2f}" if ratio is not None else "")
+        lines.append(f"| {r['method']} | {r['particles']} | {r['threads']} ({trials}) | {r['steps']} | "
                      f"{r['wall_s']:.1f} | "
                      f"{r['us_per_particle_step']:.2f} | " + " | ".join(f"{r['stages'].get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['iterations_per_step']:.1f} | {r['rebuilds']} | "
