@@ -210,14 +210,20 @@ class SolveInfo:
 class PressureSolver(Component, ABC):
     """Builds and solves the pressure equation at the predicted state and corrects u and x.
 
-    Called once per step after the explicit prediction (u*, x*) and the free-surface detection;
-    it writes ``ctx.state.p`` and corrects ``ctx.state.u`` and ``ctx.state.x`` in place
+    Called once per step after the explicit prediction (u*, x*), :meth:`predicted` and the
+    free-surface detection; it writes ``ctx.state.p`` and corrects ``ctx.state.u`` and ``ctx.state.x`` in place
     (``ctx.previous`` holds x^n and u^n for methods whose position update needs them).
     ``stages`` names the radii it reads through ``ctx.pairs``.
     """
 
     kind = "pressure"
     stages: ClassVar[tuple[str, ...]] = ("pressure", "operators")
+
+    def predicted(self, ctx: StepContext) -> None:
+        """Called after the prediction (u*, x*) and before the free-surface detection: adjust the predicted
+        state in place (a collision model; call ``ctx.moved()`` after moving particles). Pairs for it:
+        ``ctx.pairs_within(re)``, which leaves the stages' radii to be computed once, after it. Default:
+        nothing."""
 
     @abstractmethod
     def solve(self, ctx: StepContext) -> SolveInfo: ...

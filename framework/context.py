@@ -42,7 +42,8 @@ class StepContext:
     ``rho`` is the fluid density (kg/m^3), ``dt`` the step (s), ``l0`` the initial spacing (m),
     ``gravity`` (m/s^2); ``timer(name)`` times a stage (``with ctx.timer("assembly"): ...``); ``radii`` maps stage names to effective radii (m). ``pairs(stage)``
     returns the pairs of that stage's radius at the current positions: computed once per radius and
-    position update, and shared by all stages (call ``moved()`` after changing positions).
+    position update, and shared by all stages (call ``moved()`` after changing positions);
+    ``pairs_within(re)`` those of a radius no stage names (m), computed alone.
     ``prefetch(stages)`` announces the stages that will ask for pairs at the present positions, so
     the first request computes all their radii in one pass over the neighbour candidates; a smaller
     radius is also cut out of a larger one already computed at the same positions.
@@ -75,7 +76,15 @@ class StepContext:
             raise KeyError(f"no effective radius for stage {stage!r}; known: {', '.join(self.radii)}") from None
 
     def pairs(self, stage: str) -> Pairs:
-        re = self.radius(stage)
+        return self._pairs(self.radius(stage), alone=False)
+
+    def pairs_within(self, re: float) -> Pairs:
+        """The pairs closer than re (m) at the present positions, computed alone: the radii announced by
+        ``prefetch`` are left for the stage that asks for them (a collision model's short list before
+        the positions move again costs a pass over a few candidates, not over all of them)."""
+        return self._pairs(float(re), alone=True)
+
+    def _pairs(self, re: float, alone: bool) -> Pairs:
         cached = self._cache.get(re)
         if cached is None:
             larger = [q for q in self._cache if q > re]
@@ -84,9 +93,11 @@ class StepContext:
                     p = self._cache[min(larger)]
                     found = {re: self.search.subset((p.indptr, p.indices, p.rij, p.r), re)}
                 else:
-                    wanted = sorted({re} | {q for q in self._pending if q not in self._cache}, reverse=True)
+                    wanted = [re] if alone else sorted({re} | {q for q in self._pending if q not in self._cache},
+                                                       reverse=True)
                     found = dict(zip(wanted, self.search.pairs_many(self.state.x, wanted)))
-            self._pending.clear()
+            if not alone:
+                self._pending.clear()
             with self.timer("kernel"):
                 for q, arrays in found.items():
                     self._add(q, *arrays)

@@ -258,7 +258,9 @@ class Simulation:
                 if self.surface is not None:
                     self.surface[~fluid] += dt * st.u[~fluid]
             ctx.moved()
-            ctx.prefetch(self._after_predict)
+        with timer("pressure"):  # the pressure solver's adjustment of u*, x* (a collision model)
+            self.method.pressure.predicted(ctx)
+        ctx.prefetch(self._after_predict)
         if "free_surface" in self.stages:
             detector = self.method.free_surface
             ctx.pairs(detector.stage)

@@ -46,6 +46,10 @@ particles (Dirichlet); fluid and wall particles are unknowns. Without any free-s
 shifted so that its minimum is 0. The matrix is symmetric positive
 definite and solved by CG with an AMG preconditioner, warm-started from the last pressure.
 Correction: u^{n+1} = u* - dt (1/rho) <grad p>, r^{n+1} = r* + dt (u^{n+1} - u*).
+Collision (``collision``, the textbook code's): at x*, before the free-surface detection, each pair of
+particles closer than collision_distance that approach each other loses (1 + restitution) of the
+approach speed along the line between them (a fluid pair half each, a wall immovable); the moved
+particles' x* shifts by dt times the velocity change.
 """
 from __future__ import annotations
 
@@ -323,21 +327,28 @@ class MPSPressurePoisson(mpsph.PressureSolver):
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)
-        if not self.params.collision:
-            self.stages = ("pressure", "operators", self.params.source_radius)
+        self.stages = ("pressure", "operators", self.params.source_radius)
         self._solver = SPDSolver(self.params.preconditioner, rtol=self.params.rtol, maxiter=self.params.max_iterations)
+
+    def predicted(self, ctx):
+        """The collision at x* (before the free-surface detection, as in the Koshizuka-lab code): approaching
+        particles closer than collision_distance exchange (1 + restitution) of their approach speed,
+        from the pairs within that distance alone (a few a particle), so the stages' pairs are formed
+        once, after any particle moved."""
+        prm, st = self.params, ctx.state
+        if not prm.collision:
+            return
+        distance = prm.collision_distance * ctx.l0
+        pairs = ctx.pairs_within(distance)
+        u_new, hits = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u, distance, prm.restitution)
+        if hits:
+            st.x += ctx.dt * (u_new - st.u)
+            st.u = u_new
+            ctx.moved()
 
     def solve(self, ctx):
         prm, st, ops = self.params, ctx.state, ctx.operators
         rho, dt = ctx.rho, ctx.dt
-        if prm.collision:
-            pairs = ctx.pairs("operators")
-            u_new, hits = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u,
-                                   prm.collision_distance * ctx.l0, prm.restitution)
-            if hits:
-                st.x += dt * (u_new - st.u)
-                st.u = u_new
-                ctx.moved()
         src_pairs = ctx.pairs(prm.source_radius)
         n_star = ops.number_density(src_pairs)
         n0 = ops.reference_density(src_pairs.re)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import mpsph
 from mpsph.guards import GuardSettings
@@ -108,3 +109,62 @@ def test_a_lifting_gate_moves_with_its_speed():
     np.testing.assert_allclose(result.state.x[gate, 1] - scene.x[gate, 1], 0.5 * 5e-3, rtol=1e-12)  # x += dt u
     fixed = (scene.kind != mpsph.FLUID) & ~gate
     assert np.array_equal(result.state.x[fixed], scene.x[fixed])
+
+
+def test_the_collision_comes_before_the_free_surface_detection_and_its_pairs():
+    """Classic MPS collides approaching particles closer than 0.5 l0 at x*, before the free-surface
+    detection (the order of the Koshizuka-lab code): the detector sees the pair separating, and the
+    stages' pairs at x* are formed once, after the collision moved the particles (none is left
+    cached from before it)."""
+    scene = HydrostaticTank(width=0.05, height=0.05).build(0.005)
+    l0 = scene.l0
+    fluid = np.flatnonzero(scene.kind == mpsph.FLUID)
+    i = fluid[np.argmin(np.linalg.norm(scene.x[fluid] - scene.x[fluid].mean(axis=0), axis=1))]  # mid-tank
+    j = fluid[np.argsort(np.linalg.norm(scene.x[fluid] - scene.x[i], axis=1))[1]]                # its neighbour
+    e = (scene.x[j] - scene.x[i]) / np.linalg.norm(scene.x[j] - scene.x[i])
+    scene.x[j] = scene.x[i] + 0.4 * l0 * e  # 0.4 l0 apart and closing at 1 m/s: 0.3 l0 at x*
+    seen = {}
+
+    class Spy(NumberDensitySurface):
+        def detect(self, ctx):
+            st = ctx.state
+            seen["closing"] = float((st.u[i] - st.u[j]) @ (st.x[j] - st.x[i])) / np.linalg.norm(st.x[j] - st.x[i])
+            seen["cached"] = sorted(ctx._cache)
+            return super().detect(ctx)
+
+    sim = _sim(scene, Newtonian(), guards=GuardSettings(enabled=False))
+    sim.method.free_surface = Spy()
+    sim.state.u[i], sim.state.u[j] = 0.5 * e, -0.5 * e
+    sim.advance(sim.end)
+    # the pair approached at about 1 m/s (the viscous step slows it a little) and leaves at restitution
+    # 0.2 times that: negative closing speed; without the collision first the detector would see ~ +1
+    assert -0.25 < seen["closing"] < -0.1
+    # at the detection only the radii computed after the collision are cached (2.1 and 3.1 l0), not the
+    # collision's own 0.5 l0 list: the particles moved after it and the cache was cleared
+    assert seen["cached"] == pytest.approx([2.1 * l0, 3.1 * l0])
+
+
+def test_pairs_within_a_radius_leave_the_announced_ones_for_their_stage():
+    """ctx.pairs_within(re) computes that radius alone: the radii announced by prefetch are computed
+    together when a stage first asks, and equal the pairs of a fresh search."""
+    from mpsph.context import StepContext
+    from mpsph.neighbours import NeighbourSearch
+    from mpsph.state import State
+
+    rng = np.random.default_rng(3)
+    x = np.stack(np.meshgrid(np.arange(12), np.arange(12), indexing="ij"), -1).reshape(-1, 2) * 0.01
+    x = x + rng.uniform(-1e-3, 1e-3, x.shape)
+    state = State(x, np.zeros_like(x), np.zeros(len(x), np.int8))
+    radii = {"operators": 0.021, "pressure": 0.031}
+    ctx = StepContext(state, rho=1000.0, dt=1e-4, l0=0.01, gravity=np.zeros(2), kernel=MPSWeight(),
+                      operators=MPSOperators(), radii=radii, search=NeighbourSearch(0.031, 0.003))
+    ctx.prefetch(["operators", "pressure"])
+    close = ctx.pairs_within(0.005)
+    assert sorted(ctx._cache) == [0.005] and ctx._pending == {0.021, 0.031}
+    ctx.pairs("operators")
+    assert sorted(ctx._cache) == [0.005, 0.021, 0.031] and not ctx._pending
+    fresh = NeighbourSearch(0.031, 0.0)
+    for re, got in ((0.005, close), (0.021, ctx.pairs("operators")), (0.031, ctx.pairs("pressure"))):
+        want = fresh.pairs(x, re)
+        assert np.array_equal(got.indptr, want[0]) and np.array_equal(got.indices, want[1])
+        assert np.array_equal(got.r, want[3])
