@@ -8,7 +8,8 @@ One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves proje
                     operator set's linear viscous form with mu lagged (backward Euler, CG); walls
                     enter as ``Method.wall_velocity`` says (no_slip, mirror, free_slip: mpsph.walls)
 3. ``predict``      u* = u^n + dt (a_visc + g) (explicit; implicit: u* from the solve), x* = x^n + dt u*
-4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity
+4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity;
+                    then the pressure solver's ``predicted`` adjusts u*, x* (classic MPS: collisions)
 5. ``free_surface`` (only if the scene has a free surface) flags at x*
 6. ``pressure``     the pressure solver writes p and corrects u and x
 Pairs are computed on demand per stage radius, once per position update (:class:`StepContext`).
