@@ -239,7 +239,8 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
     H (t + L~^-1 (H p - (2 - omega) (D/omega) t)). The stopping test is on the true residual
     |b - A x| <= rtol |b|: CG watches |rh| scaled by |r|/|rh| as last measured, and when that says
     converged, x is formed and its residual computed (once per solve, as a rule); if it is not yet
-    below the tolerance the ratio is updated and CG goes on. Returns (x, iterations, converged).
+    below the tolerance the ratio is updated and CG goes on. Returns (x, iterations, converged,
+    |b - A x| / |b| as measured at the end, or -1 where it was not: breakdown, the iteration limit).
     """
     n = b.shape[0]
     dinv = np.empty(n)  # omega / d_i
@@ -251,13 +252,13 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
         kd[i] = (2.0 - omega) / dinv[i]
     bb = _squared_norm(b)
     if bb == 0.0:  # x = 0
-        return np.zeros(n), 0, True
+        return np.zeros(n), 0, True, 0.0
     tol2 = rtol * rtol * bb
     x = x0.copy()
     r = np.empty(n)
     rr_true = _residual(indptr, indices, data, b, x, r)
     if rr_true <= tol2:
-        return x, 0, True
+        return x, 0, True, np.sqrt(rr_true / bb)
     z = np.empty(n)  # H^-1 U~ x0
     for i in range(n):
         s = x[i] / dinv[i]
@@ -292,7 +293,7 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
             q[i] = h[i] * (t[i] + q[i])
             pq += p[i] * q[i]
         if not (pq > 0.0 and np.isfinite(pq)):
-            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it - 1, False
+            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it - 1, False, -1.0
         alpha = rr / pq
         rr_new = 0.0
         for i in range(n):
@@ -300,18 +301,18 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
             r[i] -= alpha * q[i]
             rr_new += r[i] * r[i]
         if not np.isfinite(rr_new):
-            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it, False
+            return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it, False, -1.0
         if rr_new * ratio <= tol2:
             x = _ssor_x(indptr, indices, data, at, dinv, h, z, w)
             rr_true = _residual(indptr, indices, data, b, x, q)  # q: scratch, formed anew next iteration
             if rr_true <= tol2:
-                return x, it, True
+                return x, it, True, np.sqrt(rr_true / bb)
             ratio = rr_true / rr_new
         beta = rr_new / rr
         rr = rr_new
         for i in range(n):
             p[i] = r[i] + beta * p[i]
-    return _ssor_x(indptr, indices, data, at, dinv, h, z, w), maxiter, False
+    return _ssor_x(indptr, indices, data, at, dinv, h, z, w), maxiter, False, -1.0
 
 
 @nb.njit(cache=True)
@@ -413,9 +414,11 @@ def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
     """CG in numba: SSOR- ("ssor") or Jacobi-preconditioned ("jacobi"), or unpreconditioned ("none")."""
     args = (A.indptr, A.indices, A.data)
     if kind == "ssor":
-        x, iterations, converged = _ssor_pcg(*args, _inverse_diagonal(*args)[1], b, x0, SSOR_OMEGA, float(rtol),
-                                             int(maxiter))
-        return LinearSolve(x, int(iterations), float(_relative_residual(*args, b, x)), bool(converged))
+        x, iterations, converged, residual = _ssor_pcg(*args, _inverse_diagonal(*args)[1], b, x0, SSOR_OMEGA,
+                                                       float(rtol), int(maxiter))
+        if residual < 0.0:  # not measured at the exit (the solve's own check measured it otherwise)
+            residual = _relative_residual(*args, b, x)
+        return LinearSolve(x, int(iterations), float(residual), bool(converged))
     dinv = _inverse_diagonal(*args)[0] if kind == "jacobi" else np.ones(b.shape[0])
     pcg = _pcg_parallel if _parallel(A) else _pcg_serial
     x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))

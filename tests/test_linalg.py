@@ -184,8 +184,8 @@ def test_ssor_cg_is_cg_preconditioned_by_ssor(iterations):
     M = spla.LinearOperator((n, n), matvec=apply_inverse, dtype=np.float64)
     expected, _ = spla.cg(A, b, x0=x0, rtol=1e-300, atol=0.0, maxiter=iterations, M=M)
     at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
-    x, done, converged = linalg._ssor_pcg(A.indptr, A.indices, A.data, at, b, x0, w, 1e-300, iterations)
-    assert done == iterations and not converged
+    x, done, converged, residual = linalg._ssor_pcg(A.indptr, A.indices, A.data, at, b, x0, w, 1e-300, iterations)
+    assert done == iterations and not converged and residual == -1.0  # not measured at the limit
     np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
 
