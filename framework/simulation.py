@@ -37,8 +37,6 @@ from .state import FLUID, State
 from .threads import SERIAL_BELOW, threads_for, tuner_for  # noqa: F401  (SERIAL_BELOW, threads_for: public here too)
 from .walls import TREATMENTS, GhostVelocities, viscous_kinds
 
-
-
 #: An implicit viscous step takes the remainder of a split viscous term (OperatorSet.viscous_remainder)
 #: explicitly from u^n, with mu capped at REMAINDER_CAP x rho x explicit_viscous_limit(re, 1)/dt: the
 #: largest viscosity a forward-Euler step of dt takes. In an incompressible flow the remainder
