@@ -41,6 +41,11 @@ def _fixed() -> int | None:
     return max(1, min(int(env), numba.config.NUMBA_NUM_THREADS)) if env else None
 
 
+def threads_per_worker(workers: int) -> int:
+    """The fixed count of each of ``workers`` processes run side by side (``mpsph run -j``): the cores shared."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
 def threads_for(n_particles: int) -> int:
     """Numba threads without measuring: MPSPH_THREADS if set, else 1 below SERIAL_BELOW particles, else all."""
     fixed = _fixed()

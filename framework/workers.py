@@ -18,6 +18,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable
 
+from .threads import threads_per_worker
+
 _progress_queue: Any = None
 
 
@@ -53,7 +55,7 @@ def run_parallel(study, jobs: list[tuple[str, str, float]], out: Path, workers: 
 
     jobs = sorted(jobs, key=lambda job: job[-1])  # finest (longest) first, so no long case starts last
     workers = max(1, min(workers, len(jobs)))
-    threads = max(1, (os.cpu_count() or 1) // workers)
+    threads = threads_per_worker(workers)
     context = multiprocessing.get_context("spawn")
     with context.Manager() as manager:
         messages = manager.Queue()

@@ -114,3 +114,15 @@ def test_the_flagship_gives_the_same_bits_on_one_thread_and_two(registry, two_th
         assert np.array_equal(a, b), f"{method}: {name} differs between 1 and 2 threads"
     # the collapse has started (the front column falls at about g t, here 0.03 m/s): the steps did something
     assert np.abs(one.state.u).max() > 0.5 * 9.81 * one.state.t
+
+
+def test_workers_share_the_cores():
+    """mpsph run -j N gives each of its N workers cores // N threads, at least one."""
+    import os
+
+    from mpsph.threads import threads_per_worker
+
+    cores = os.cpu_count() or 1
+    assert threads_per_worker(1) == cores
+    assert threads_per_worker(2) == max(1, cores // 2)
+    assert threads_per_worker(4 * cores) == 1

@@ -23,7 +23,6 @@ medians. Nothing here asserts a time.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import os
 import platform
@@ -211,6 +210,7 @@ def main() -> None:
     ap.add_argument("--study", type=Path, default=STUDY, help="the study file (default: the flagship)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args()
+    from mpsph.errors import nearest
     from mpsph.registry import default_registry
     from mpsph.study import load_study
 
@@ -219,9 +219,7 @@ def main() -> None:
     methods = args.methods or list(study.methods)
     for m in methods:
         if m not in study.methods:
-            near = difflib.get_close_matches(m, list(study.methods), n=1)
-            ap.error(f"{args.study}: no method {m!r}" + (f" (did you mean {near[0]!r}?)" if near else "")
-                     + f"; the study's methods: {', '.join(study.methods)}")
+            ap.error(f"{args.study}: no method {m!r}; {nearest(m, study.methods)}")
     machine = {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(), "threading_layer": None,
                "python": platform.python_version(), "numba": numba.__version__, "platform": platform.platform()}
     rows = []

@@ -19,7 +19,6 @@ shared machine are noisy.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import os
 import platform
@@ -50,9 +49,11 @@ print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int
 
 
 def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
+    from mpsph.threads import threads_per_worker
+
     env = dict(os.environ)
     if jobs > 1:  # as mpsph run -j: the cores shared among the runs, a fixed count each
-        env.setdefault("MPSPH_THREADS", str(max(1, (os.cpu_count() or 1) // jobs)))
+        env.setdefault("MPSPH_THREADS", str(threads_per_worker(jobs)))
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.run([sys.executable, "-c", ONE, str(study), method, str(spacing), tmp],
                               capture_output=True, text=True, env=env)
@@ -103,15 +104,14 @@ def main() -> None:
     ap.add_argument("--study", type=Path, default=STUDY, help="the study file (default: the flagship)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args()
+    from mpsph.errors import nearest
     from mpsph.study import load_study
 
     known = list(load_study(args.study).methods)
     methods = args.methods or known
     for m in methods:
         if m not in known:
-            near = difflib.get_close_matches(m, known, n=1)
-            ap.error(f"{args.study}: no method {m!r}" + (f" (did you mean {near[0]!r}?)" if near else "")
-                     + f"; the study's methods: {', '.join(known)}")
+            ap.error(f"{args.study}: no method {m!r}; {nearest(m, known)}")
     with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
         rows = list(pool.map(lambda m: run_one(args.study, m, args.spacing, args.jobs), methods))
     for r in rows:
