@@ -30,7 +30,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import _as_csr, _inverse_diagonal, _renamed, _squared_norm
+from .linalg import _as_csr, _inverse_diagonal, _renamed, _squared_norm, diagonal_of
 
 # pyamg's default coarsest size is 10 rows; 50 is what mpsph used with pyamg's own cycle.
 MAX_COARSE = 50
@@ -302,7 +302,7 @@ def _smoother(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     the rounded matrix (symmetric, within 6e-8 of A, its own diagonal in both sweeps), so it stays
     symmetric positive definite; CG itself, its products and residuals, stays in double precision
     and meets the same tolerance on A. A matrix with an entry beyond 1e30 is smoothed as it is."""
-    dinv, at = _inverse_diagonal(A.indptr, A.indices, A.data)
+    dinv, at = diagonal_of(A)
     single = _single(A.data)
     if single is None or not np.all(single[at] > 0):
         return A.data, dinv, at

@@ -119,6 +119,32 @@ def _inverse_diagonal(indptr, indices, data):
     return d, at
 
 
+@nb.njit(cache=True)
+def _recorded_diagonal(indptr, indices, data, at):
+    """(1 / diag(A), whether ``at`` holds every row's diagonal position and the diagonal is > 0): the
+    positions :func:`pairwise_matrix` recorded, checked in one pass over the rows."""
+    n = indptr.shape[0] - 1
+    d = np.empty(n)
+    for i in range(n):
+        k = at[i]
+        if not (indptr[i] <= k < indptr[i + 1] and indices[k] == i and data[k] > 0.0):
+            return d, False
+        d[i] = 1.0 / data[k]
+    return d, True
+
+
+def diagonal_of(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(1 / diag(A), each row's diagonal position) of a canonical CSR matrix: from the positions
+    :func:`pairwise_matrix` records on its matrices (``A.diagonal_at``) where they still hold, else by
+    bisection (:func:`_inverse_diagonal`, which raises on a diagonal entry missing or not > 0)."""
+    at = getattr(A, "diagonal_at", None)
+    if at is not None and at.shape == (A.shape[0],):
+        d, ok = _recorded_diagonal(A.indptr, A.indices, A.data, at)
+        if ok:
+            return d, at
+    return _inverse_diagonal(A.indptr, A.indices, A.data)
+
+
 def _pcg_py(indptr, indices, data, dinv, b, x0, rtol, maxiter):
     """Preconditioned CG for A x = b with M^-1 = diag(dinv), from x0 (not modified).
 
@@ -414,12 +440,12 @@ def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
     """CG in numba: SSOR- ("ssor") or Jacobi-preconditioned ("jacobi"), or unpreconditioned ("none")."""
     args = (A.indptr, A.indices, A.data)
     if kind == "ssor":
-        x, iterations, converged, residual = _ssor_pcg(*args, _inverse_diagonal(*args)[1], b, x0, SSOR_OMEGA,
+        x, iterations, converged, residual = _ssor_pcg(*args, diagonal_of(A)[1], b, x0, SSOR_OMEGA,
                                                        float(rtol), int(maxiter))
         if residual < 0.0:  # not measured at the exit (the solve's own check measured it otherwise)
             residual = _relative_residual(*args, b, x)
         return LinearSolve(x, int(iterations), float(residual), bool(converged))
-    dinv = _inverse_diagonal(*args)[0] if kind == "jacobi" else np.ones(b.shape[0])
+    dinv = diagonal_of(A)[0] if kind == "jacobi" else np.ones(b.shape[0])
     pcg = _pcg_parallel if _parallel(A) else _pcg_serial
     x, iterations, converged = pcg(*args, dinv, b, x0, float(rtol), int(maxiter))
     residual = _relative_residual(*args, b, x)
@@ -511,9 +537,12 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
     """Write row ``row`` of A (particle i, not fixed) from position pos on: -c_ij at column col[j] for
     every neighbour j with a column (col[j] >= 0) and c_ij != 0, and the diagonal diag_extra + sum_j c_ij
     where it belongs among them (with ascending neighbour indices, as the neighbour search gives them,
-    the row comes out sorted). Returns the position after the row."""
+    the row comes out sorted). Returns (the position after the row, the diagonal's position, whether
+    the row's columns ascend without the diagonal's among them: then the row is sorted and canonical)."""
     at = -1
     diag = diag_extra
+    last = -1
+    ascending = True
     for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
         c = coef[k]
         if c == 0.0:
@@ -521,6 +550,8 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
         diag += c
         cj = col[np.uint64(indices[k])]
         if cj >= 0:
+            ascending = ascending and cj > last and cj != row
+            last = cj
             if at < 0 and cj > row:
                 at = pos
                 pos += 1
@@ -532,7 +563,7 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
         pos += 1
     cols[at] = row
     vals[at] = diag
-    return pos
+    return pos, at, ascending
 
 
 @nb.njit(cache=True)
@@ -555,8 +586,10 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
     rowptr = np.empty(m + 1, dtype=np.int32)
     cols = np.empty(size, dtype=np.int32)
     vals = np.empty(size)
+    diag_at = np.empty(m, dtype=np.int64)
     rowptr[0] = 0
     pos = 0
+    unsorted = 0
     for i in range(n):
         row = row_of[i]
         if row < 0:
@@ -564,11 +597,13 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
         if fixed[i]:
             cols[pos] = row
             vals[pos] = 1.0
+            diag_at[row] = pos
             pos += 1
         else:
-            pos = _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
+            pos, diag_at[row], ascending = _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
+            unsorted += not ascending
         rowptr[row + 1] = pos
-    return rowptr, cols[:pos], vals[:pos]
+    return rowptr, cols[:pos], vals[:pos], diag_at, unsorted == 0
 
 
 def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
@@ -597,6 +632,8 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         rowptr[r + 1] += rowptr[r]
     cols = np.empty(rowptr[m], dtype=np.int32)
     vals = np.empty(rowptr[m])
+    diag_at = np.empty(m, dtype=np.int64)
+    unsorted = 0
     for i in nb.prange(n):
         row = row_of[i]
         if row < 0:
@@ -604,9 +641,12 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         if fixed[i]:
             cols[rowptr[row]] = row
             vals[rowptr[row]] = 1.0
+            diag_at[row] = rowptr[row]
         else:
-            _matrix_row(indptr, indices, coef, col, i, row, rowptr[row], diag_extra, cols, vals)
-    return rowptr, cols, vals
+            _, diag_at[row], ascending = _matrix_row(indptr, indices, coef, col, i, row, rowptr[row], diag_extra,
+                                                     cols, vals)
+            unsorted += not ascending
+    return rowptr, cols, vals, diag_at, unsorted == 0
 
 
 # as the CG kernels: a serial and a parallel build of one body (the serial one-pass assembly calls
@@ -621,7 +661,9 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     On the rows ``row_of[i] >= 0`` (numbered 0..m-1): A_ii = diagonal + sum_j c_ij and
     A_ij = -c_ij between free rows. A ``fixed`` row (a Dirichlet value, phi_i = 0) is an identity
     row and its column is dropped from the other rows, so A stays symmetric and keeps one size.
-    Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped.
+    Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped. The matrix is
+    canonical (rows sorted, no entry twice); built from sorted pair rows in particle order, it also
+    carries its diagonal positions (``diagonal_at``, which :func:`diagonal_of` checks and uses).
     """
     # 32-bit indices, which SciPy would otherwise convert to (a copy and a scan: 92 against 17 us for
     # the flagship's pressure matrix)
@@ -632,12 +674,16 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     # pass on one thread against two passes on two, 0.49 against 0.66 ms (3,249 particles), 8.7 against
     # 8.9 ms (51,529), 16.7 against 17.5 ms (103,684) (medians, 17 December)
     parallel = nb.get_num_threads() > 2 and indices.shape[0] >= PARALLEL_NNZ
-    rowptr, cols, vals = (_pairwise_csr_parallel if parallel else _pairwise_csr)(indptr, indices, coef, row_of, fixed,
-                                                                                 float(diagonal))
+    build = _pairwise_csr_parallel if parallel else _pairwise_csr
+    rowptr, cols, vals, diag_at, canonical = build(indptr, indices, coef, row_of, fixed, float(diagonal))
     m = rowptr.shape[0] - 1
     A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
-    A.sort_indices()  # a no-op (a check) when the neighbour lists were sorted
-    # no column twice either (a pair list holds each neighbour once, the diagonal is placed once):
-    # canonical, which the solvers would otherwise check
-    A.has_canonical_format = True
+    if canonical:
+        # every row's columns ascend, the diagonal's once (the neighbour search's sorted rows): say so,
+        # instead of SciPy's check (110 against 36 us for building the flagship's pressure matrix), and
+        # keep where the diagonals are for the solvers (diagonal_of)
+        A.has_canonical_format = True
+        A.diagonal_at = diag_at
+    else:
+        A.sum_duplicates()  # sorts the rows (and adds up a neighbour listed twice)
     return A

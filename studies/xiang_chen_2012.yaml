@@ -26,6 +26,13 @@
 # `isph` is Shao & Lo's viscous term (the SPH divergence of the stress), `isph_split` the Morris
 # Laplacian for div(mu grad u), the one that passes plane Poiseuille flow (tests/test_poiseuille.py).
 #
+# Pressure tolerance: the four MPS methods solve to a relative residual of 1e-6 (mps_ppe's default is
+# 1e-8), with 40% fewer CG iterations over a run (xiang_chen 15.2 -> 8.6 a step). Against the run at
+# 1e-8, the front series moves by 0.8% of the front's travel for xiang_chen (its error against the
+# reference run is 20%) and by less than 0.03% for the other three. ISPH keeps 1e-8: its pressure
+# changes by 13-17% from one step to the next, and at 1e-7 or 1e-6 its front series moved by 1.5-3.9%
+# of the travel, a fair part of its error (docs/performance.md, "The pressure tolerance").
+#
 # The Komatina & Jovanovic 1997 measurements the paper compares with are not public; a user who has
 # them adds `reference: <csv>` to the front_position metric (columns 't [s]', 'front [m]') or to the
 # surface_profile metric (columns 't [s]', 'x [m]', 'h [m]'). Run: mpsph run studies/xiang_chen_2012.yaml
@@ -51,28 +58,28 @@ methods:
     kernel: mps
     operators: mps             # MPS Laplacian with the pairwise (arithmetic) mean viscosity
     free_surface: {name: number_density, beta: 0.97}
-    pressure: {name: mps_ppe}
+    pressure: {name: mps_ppe, rtol: 1.0e-6}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
     wall_velocity: mirror
   xiang_chen:
     kernel: cubic_spline
     operators: xiang_chen      # eq. (8): SPH divergence of tau = mu(|gamma|) gamma
     free_surface: {name: number_density, beta: 0.97}
-    pressure: {name: mps_ppe}
+    pressure: {name: mps_ppe, rtol: 1.0e-6}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
     wall_velocity: mirror
   xiang_chen_fs31:
     kernel: cubic_spline
     operators: xiang_chen
     free_surface: {name: number_density, beta: 0.97}
-    pressure: {name: mps_ppe}
+    pressure: {name: mps_ppe, rtol: 1.0e-6}
     radii: {operators: 3.1, free_surface: 3.1, pressure: 4.1}
     wall_velocity: mirror
   xiang_chen_split:            # eq. (8) only for div(mu grad u^T), the MPS Laplacian for div(mu grad u):
     kernel: cubic_spline       # the paper's form leaves a row-alternating mode (tests/test_poiseuille.py)
     operators: {name: xiang_chen, null_mode_damping: 1.0}
     free_surface: {name: number_density, beta: 0.97}
-    pressure: {name: mps_ppe}
+    pressure: {name: mps_ppe, rtol: 1.0e-6}
     radii: {operators: 3.1, free_surface: 2.1, pressure: 4.1}
     wall_velocity: mirror
   isph:

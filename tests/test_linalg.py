@@ -358,7 +358,16 @@ def test_pairwise_matrix_is_its_definition(order):
     row_of = np.full(n, -1, dtype=np.int64)
     rows = np.flatnonzero(has_row)
     row_of[rows] = np.arange(rows.size) if order == "particle" else rng.permutation(rows.size)
-    A = linalg.pairwise_matrix(indptr, j, c, row_of, fixed, 0.25).toarray()
+    M = linalg.pairwise_matrix(indptr, j, c, row_of, fixed, 0.25)
+    A = M.toarray()
+    # canonical either way: told by the build (rows in particle order: sorted, with the diagonal positions
+    # recorded) or sorted by SciPy (shuffled rows)
+    assert M.has_canonical_format and all(np.all(np.diff(M.indices[M.indptr[r]:M.indptr[r + 1]]) > 0)
+                                          for r in range(M.shape[0]))
+    if order == "particle":
+        np.testing.assert_array_equal(M.indices[M.diagonal_at], np.arange(M.shape[0]))
+    else:
+        assert not hasattr(M, "diagonal_at")
     # the parallel two-pass build (taken on several threads for large systems) gives the same arrays
     one = linalg._pairwise_csr(indptr, j, c, row_of, fixed, 0.25)
     for a, b in zip(one, linalg._pairwise_csr_parallel(indptr, j, c, row_of, fixed, 0.25)):
@@ -376,3 +385,19 @@ def test_pairwise_matrix_is_its_definition(order):
             if has_row[b] and not fixed[b] and c[k] != 0.0:
                 want[ra, row_of[b]] -= c[k]
     np.testing.assert_allclose(A, want, rtol=1e-14, atol=1e-14)
+
+
+def test_diagonal_of_checks_the_recorded_positions():
+    """diagonal_of takes the diagonal positions pairwise_matrix recorded while they hold, and finds them
+    by bisection when they do not (a matrix changed after the build), with the same result."""
+    A, fixed = lattice_system(20, 2, 1e-3)
+    want_d, want_at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)
+    A.diagonal_at = want_at.copy()
+    d, at = linalg.diagonal_of(A)
+    assert at is A.diagonal_at and np.array_equal(d, want_d)
+    A.diagonal_at = np.roll(want_at, 1)  # stale
+    d, at = linalg.diagonal_of(A)
+    assert np.array_equal(at, want_at) and np.array_equal(d, want_d)
+    A.data[A.diagonal_at[0]] = -1.0
+    with pytest.raises(ValueError, match="positive diagonal"):
+        linalg.diagonal_of(A)
