@@ -155,10 +155,12 @@ def _table(rows: list[dict], machine: dict, args) -> str:
              f"({machine['threading_layer']}; the threads column is what each case used), Python {machine['python']}, numba {machine['numba']}; "
              f"{args.steps} steps timed after {args.warmup}; dt is the study's where the time-step limits allow it, "
              "else 0.9 of the explicit viscous limit (the column: mean over the timed steps). `output` is the "
-             "study's snapshots (VTU) amortised over its steps.", "",
+             "study's snapshots (VTU) amortised over its steps. `host (ms)`: the host's speed just before the "
+             "case (studies/benchmarks/host_speed.py, a fixed workload on one thread; compare figures taken at "
+             "different times by their ratio to it).", "",
              "| method | l0 (m) | particles | threads | dt (s) | " + " | ".join(stages)
-             + " | CG it./step | neighbours per particle |",
-             "|" + "---|" * (len(stages) + 7)]
+             + " | CG it./step | neighbours per particle | host (ms) |",
+             "|" + "---|" * (len(stages) + 8)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"| {r['method']} | {r['spacing_m']:g} | | {r['status']} |")
@@ -167,7 +169,8 @@ def _table(rows: list[dict], machine: dict, args) -> str:
         lines.append(f"| {r['method']} | {r['spacing_m']:g} | {r['particles']} | {r['threads']} | {r['dt_s']:.3g} | "
                      + " | ".join(f"{c.get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['pressure_iterations_per_step']:.1f} | "
-                     + ", ".join(f"{k} {v:.1f}" for k, v in r["neighbours_per_particle"].items()) + " |")
+                     + ", ".join(f"{k} {v:.1f}" for k, v in r["neighbours_per_particle"].items())
+                     + f" | {r['host_reference_ms']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -210,6 +213,7 @@ def main() -> None:
     ap.add_argument("--study", type=Path, default=STUDY, help="the study file (default: the flagship)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args()
+    from host_speed import reference_ms  # beside this script
     from mpsph.errors import nearest
     from mpsph.registry import default_registry
     from mpsph.study import load_study
@@ -225,11 +229,13 @@ def main() -> None:
     rows = []
     for spacing in args.spacings:
         for method in methods:
+            host = reference_ms()  # the host's speed just before (host_speed.py)
             try:
                 rows.append(measure(study, registry, method, spacing, args.warmup, args.steps, args.repeats,
                                     args.threads))
             except Exception as exc:  # a benchmark that blows up is reported, the others go on
                 rows.append({"method": method, "spacing_m": spacing, "status": f"failed: {type(exc).__name__}: {exc}"})
+            rows[-1]["host_reference_ms"] = host
             machine["threading_layer"] = numba.threading_layer()
             r = rows[-1]
             if r["status"] == "ok":

@@ -49,7 +49,10 @@ print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int
 
 
 def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
+    from host_speed import reference_ms
     from mpsph.threads import threads_per_worker
+
+    host = reference_ms()  # the host's speed just before the run (host_speed.py)
 
     env = dict(os.environ)
     if jobs > 1:  # as mpsph run -j: the cores shared among the runs, a fixed count each
@@ -59,7 +62,7 @@ def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
                               capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
-        return {"method": method, "status": f"failed: {last}"}
+        return {"method": method, "status": f"failed: {last}", "host_reference_ms": host}
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     row = got["row"]
     per = 1e6 / (row["steps"] * row["particles"])
@@ -69,7 +72,8 @@ def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
             "wall_s": row["wall_seconds"], "us_per_particle_step": row["us_per_particle_step"], "stages": stages,
             "iterations_per_step": row["mean_pressure_iterations"], "rebuilds": got["solver"]["neighbour_rebuilds"],
             "front_at_0.6s": row.get("front_at_0.6s"), "threads": row.get("threads"),
-            "thread_trials": row.get("thread_trials"), "thread_time_ratio": row.get("thread_time_ratio")}
+            "thread_trials": row.get("thread_trials"), "thread_time_ratio": row.get("thread_time_ratio"),
+            "host_reference_ms": host}
 
 
 def _table(rows: list[dict], args) -> str:
@@ -78,9 +82,11 @@ def _table(rows: list[dict], args) -> str:
              "", f"{os.cpu_count()} cores, Python {platform.python_version()}; microseconds per particle-step over "
              "the whole run, by stage of the time loop (exclusive of one another); threads: the count most "
              "steps ran on (mpsph.threads: timed trials unless MPSPH_THREADS fixes it; in brackets their number and "
-             "the median of (time a step on all threads) / (on one)).", "",
+             "the median of (time a step on all threads) / (on one)); host: the host's speed just before the run "
+             "(studies/benchmarks/host_speed.py, a fixed workload on one thread, ms; compare runs taken at "
+             "different times by their ratio to it).", "",
              "| method | particles | threads | steps | run (s) | total | " + " | ".join(stages)
-             + " | CG it./step | rebuilds | front at 0.6 s (m) |", "|" + "---|" * (len(stages) + 9)]
+             + " | CG it./step | rebuilds | front at 0.6 s (m) | host (ms) |", "|" + "---|" * (len(stages) + 10)]
     for r in rows:
         if "stages" not in r:
             lines.append(f"| {r['method']} | {r['status']} |")
@@ -92,7 +98,7 @@ def _table(rows: list[dict], args) -> str:
                      f"{r['wall_s']:.1f} | "
                      f"{r['us_per_particle_step']:.2f} | " + " | ".join(f"{r['stages'].get(s, 0.0):.2f}" for s in stages)
                      + f" | {r['iterations_per_step']:.1f} | {r['rebuilds']} | "
-                     + (f"{front:.10f}" if front is not None else "") + " |")
+                     + (f"{front:.10f}" if front is not None else "") + f" | {r['host_reference_ms']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
