@@ -10,42 +10,80 @@ import numba as nb
 import numpy as np
 
 
+@nb.njit(cache=True)
+def _row_blocks(kind, wall_rows, parts):
+    """Boundaries of ``parts`` consecutive ranges of rows, each holding the same number of the rows a
+    kernel computes (FLUID, and WALL with ``wall_rows``), up to one."""
+    n = kind.shape[0]
+    active = 0
+    for i in range(n):
+        active += kind[i] == 0 or (kind[i] == 1 and wall_rows)
+    bounds = np.empty(parts + 1, dtype=np.int64)
+    bounds[0] = 0
+    c, seen = 1, 0
+    for i in range(n):
+        if kind[i] == 0 or (kind[i] == 1 and wall_rows):
+            seen += 1
+            if c < parts and seen * parts >= c * active:
+                bounds[c] = i + 1
+                c += 1
+    bounds[c:] = n
+    return bounds
+
+
+def row_blocks(kind, wall_rows=False):
+    """One range of rows per numba thread, each with the same number of FLUID rows (and WALL rows with
+    ``wall_rows``): the pair kernels below run ``prange`` over these ranges. A static split of all rows
+    gave the first thread the fluid and the last the walls (a scene numbers its fluid first): on the
+    flagship's 3,256 particles, 2,000 of them fluid, a velocity gradient on two threads took 169 us,
+    0.81 of one thread's 208 (the first half of the rows holds 1,628 of the 2,000 fluid rows); over
+    balanced ranges 121 us, 0.58 (3.1 l0 pairs at t = 0.3 s, medians of 61). The rows are computed
+    alike in any split, so the results do not depend on the thread count."""
+    parts = nb.get_num_threads()
+    if parts == 1:
+        return np.array([0, kind.shape[0]])
+    return _row_blocks(kind, bool(wall_rows), parts)
+
+
 def apply_pairwise(indptr, indices, kind, k, u, wall_rows=False):
     """sum_j k_ij (u_j - u_i), (N, d), on the FLUID rows (and the WALL rows with ``wall_rows``; zero elsewhere)."""
-    return (_apply_pairwise_2d if u.shape[1] == 2 else _apply_pairwise_nd)(indptr, indices, kind, k, u, wall_rows)
+    return (_apply_pairwise_2d if u.shape[1] == 2 else _apply_pairwise_nd)(row_blocks(kind, wall_rows), indptr,
+                                                                            indices, kind, k, u, wall_rows)
 
 
 # Two scalar sums per row in 2D (as in pair_gradient below): 0.6-0.9x the time of accumulating in
 # out[i, a] on the flagship's 3.1 l0 pairs (one thread, medians of 21), the same results to the bit.
 @nb.njit(cache=True, parallel=True)
-def _apply_pairwise_2d(indptr, indices, kind, k, u, wall_rows):
+def _apply_pairwise_2d(blocks, indptr, indices, kind, k, u, wall_rows):
     n = u.shape[0]
     out = np.zeros((n, 2))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        s0 = 0.0
-        s1 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            s0 += k[p] * (u[j, 0] - u[i, 0])
-            s1 += k[p] * (u[j, 1] - u[i, 1])
-        out[i, 0] = s0
-        out[i, 1] = s1
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+                continue
+            s0 = 0.0
+            s1 = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                s0 += k[p] * (u[j, 0] - u[i, 0])
+                s1 += k[p] * (u[j, 1] - u[i, 1])
+            out[i, 0] = s0
+            out[i, 1] = s1
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _apply_pairwise_nd(indptr, indices, kind, k, u, wall_rows):
+def _apply_pairwise_nd(blocks, indptr, indices, kind, k, u, wall_rows):
     n, d = u.shape
     out = np.zeros((n, d))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            for a in range(d):
-                out[i, a] += k[p] * (u[j, a] - u[i, a])
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+                continue
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                for a in range(d):
+                    out[i, a] += k[p] * (u[j, a] - u[i, a])
     return out
 
 
@@ -86,25 +124,26 @@ def viscous_pairwise(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid, u
     if u.shape[1] != 2:
         return apply_pairwise(indptr, indices, kind, viscosity_coefficients(indptr, indices, w, kind, mu, coef,
                                                                             harmonic, wall_fluid), u)
-    return _viscous_pairwise_2d(indptr, indices, w, kind, mu, float(coef), harmonic, wall_fluid, u)
+    return _viscous_pairwise_2d(row_blocks(kind), indptr, indices, w, kind, mu, float(coef), harmonic, wall_fluid, u)
 
 
 @nb.njit(cache=True, parallel=True)
-def _viscous_pairwise_2d(indptr, indices, w, kind, mu, coef, harmonic, wall_fluid, u):
+def _viscous_pairwise_2d(blocks, indptr, indices, w, kind, mu, coef, harmonic, wall_fluid, u):
     n = u.shape[0]
     out = np.zeros((n, 2))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        s0 = 0.0
-        s1 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            k = 0.0 if kind[j] == 2 else coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[p]
-            s0 += k * (u[j, 0] - u[i, 0])
-            s1 += k * (u[j, 1] - u[i, 1])
-        out[i, 0] = s0
-        out[i, 1] = s1
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
+                continue
+            s0 = 0.0
+            s1 = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                k = 0.0 if kind[j] == 2 else coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[p]
+                s0 += k * (u[j, 0] - u[i, 0])
+                s1 += k * (u[j, 1] - u[i, 1])
+            out[i, 0] = s0
+            out[i, 1] = s1
     return out
 
 
@@ -145,7 +184,8 @@ def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows, r=None
     if rij.shape[1] == 2 and phi.shape[1] == 2 and not use_min:
         kernel = _gradient_2d_vector
     weights = r is not None
-    return kernel(indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, phi, use_min, wall_rows)
+    return kernel(row_blocks(kind, wall_rows), indptr, indices, rij, f, r if weights else f, float(coef), weights, kind,
+                  phi, use_min, wall_rows)
 
 
 @nb.njit(cache=True, inline="always")
@@ -162,123 +202,127 @@ def _factor(f, r, coef, weights, k):
 # pairs (one thread, medians of 21, a loaded machine). The results are the same to the bit: the same
 # products are added in the same order.
 @nb.njit(cache=True, parallel=True)
-def _gradient_2d(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 2, m))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        lo, hi = indptr[i], indptr[i + 1]
-        for b in range(m):
-            base = phi[i, b]
-            if use_min:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+                continue
+            lo, hi = indptr[i], indptr[i + 1]
+            for b in range(m):
+                base = phi[i, b]
+                if use_min:
+                    for k in range(lo, hi):
+                        j = indices[k]
+                        if kind[j] != 2:
+                            base = min(base, phi[j, b])
+                s0 = 0.0
+                s1 = 0.0
                 for k in range(lo, hi):
                     j = indices[k]
-                    if kind[j] != 2:
-                        base = min(base, phi[j, b])
-            s0 = 0.0
-            s1 = 0.0
-            for k in range(lo, hi):
-                j = indices[k]
-                fk = _factor(f, r, coef, weights, k)
-                if kind[j] == 2 or fk == 0.0:
-                    continue
-                diff = phi[j, b] - base
-                s0 += fk * rij[k, 0] * diff
-                s1 += fk * rij[k, 1] * diff
-            out[i, 0, b] = s0
-            out[i, 1, b] = s1
+                    fk = _factor(f, r, coef, weights, k)
+                    if kind[j] == 2 or fk == 0.0:
+                        continue
+                    diff = phi[j, b] - base
+                    s0 += fk * rij[k, 0] * diff
+                    s1 += fk * rij[k, 1] * diff
+                out[i, 0, b] = s0
+                out[i, 1, b] = s1
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_2d_vector(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d_vector(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     """:func:`_gradient_2d` for a 2D vector field (a velocity gradient) without ``use_min``: both
     components in one pass over the pairs, each pair's factor formed once, the same sums to the bit
     (the same products added in the same order)."""
     n = indptr.shape[0] - 1
     out = np.zeros((n, 2, 2))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        b0, b1 = phi[i, 0], phi[i, 1]
-        s00 = 0.0
-        s10 = 0.0
-        s01 = 0.0
-        s11 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            fk = _factor(f, r, coef, weights, k)
-            if kind[j] == 2 or fk == 0.0:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
                 continue
-            d0 = phi[j, 0] - b0
-            d1 = phi[j, 1] - b1
-            s00 += fk * rij[k, 0] * d0
-            s10 += fk * rij[k, 1] * d0
-            s01 += fk * rij[k, 0] * d1
-            s11 += fk * rij[k, 1] * d1
-        out[i, 0, 0] = s00
-        out[i, 1, 0] = s10
-        out[i, 0, 1] = s01
-        out[i, 1, 1] = s11
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def _gradient_3d(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
-    n, m = indptr.shape[0] - 1, phi.shape[1]
-    out = np.zeros((n, 3, m))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        lo, hi = indptr[i], indptr[i + 1]
-        for b in range(m):
-            base = phi[i, b]
-            if use_min:
-                for k in range(lo, hi):
-                    j = indices[k]
-                    if kind[j] != 2:
-                        base = min(base, phi[j, b])
-            s0 = 0.0
-            s1 = 0.0
-            s2 = 0.0
-            for k in range(lo, hi):
+            b0, b1 = phi[i, 0], phi[i, 1]
+            s00 = 0.0
+            s10 = 0.0
+            s01 = 0.0
+            s11 = 0.0
+            for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
                 fk = _factor(f, r, coef, weights, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
-                diff = phi[j, b] - base
-                s0 += fk * rij[k, 0] * diff
-                s1 += fk * rij[k, 1] * diff
-                s2 += fk * rij[k, 2] * diff
-            out[i, 0, b] = s0
-            out[i, 1, b] = s1
-            out[i, 2, b] = s2
+                d0 = phi[j, 0] - b0
+                d1 = phi[j, 1] - b1
+                s00 += fk * rij[k, 0] * d0
+                s10 += fk * rij[k, 1] * d0
+                s01 += fk * rij[k, 0] * d1
+                s11 += fk * rij[k, 1] * d1
+            out[i, 0, 0] = s00
+            out[i, 1, 0] = s10
+            out[i, 0, 1] = s01
+            out[i, 1, 1] = s11
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_nd(indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_3d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+    n, m = indptr.shape[0] - 1, phi.shape[1]
+    out = np.zeros((n, 3, m))
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+                continue
+            lo, hi = indptr[i], indptr[i + 1]
+            for b in range(m):
+                base = phi[i, b]
+                if use_min:
+                    for k in range(lo, hi):
+                        j = indices[k]
+                        if kind[j] != 2:
+                            base = min(base, phi[j, b])
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                for k in range(lo, hi):
+                    j = indices[k]
+                    fk = _factor(f, r, coef, weights, k)
+                    if kind[j] == 2 or fk == 0.0:
+                        continue
+                    diff = phi[j, b] - base
+                    s0 += fk * rij[k, 0] * diff
+                    s1 += fk * rij[k, 1] * diff
+                    s2 += fk * rij[k, 2] * diff
+                out[i, 0, b] = s0
+                out[i, 1, b] = s1
+                out[i, 2, b] = s2
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _gradient_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
     out = np.zeros((n, d, m))
-    for i in nb.prange(n):
-        if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
-            continue
-        base = phi[i].copy()
-        if use_min:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
+                continue
+            base = phi[i].copy()
+            if use_min:
+                for k in range(indptr[i], indptr[i + 1]):
+                    j = indices[k]
+                    if kind[j] != 2:
+                        for b in range(m):
+                            base[b] = min(base[b], phi[j, b])
             for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
-                if kind[j] != 2:
+                fk = _factor(f, r, coef, weights, k)
+                if kind[j] == 2 or fk == 0.0:
+                    continue
+                for a in range(d):
                     for b in range(m):
-                        base[b] = min(base[b], phi[j, b])
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            fk = _factor(f, r, coef, weights, k)
-            if kind[j] == 2 or fk == 0.0:
-                continue
-            for a in range(d):
-                for b in range(m):
-                    out[i, a, b] += fk * rij[k, a] * (phi[j, b] - base[b])
+                        out[i, a, b] += fk * rij[k, a] * (phi[j, b] - base[b])
     return out
 
 
@@ -287,45 +331,47 @@ def pair_divergence(indptr, indices, rij, f, kind, u, r=None, coef=1.0):
     as in :func:`pair_gradient`)."""
     weights = r is not None
     kernel = _divergence_2d if rij.shape[1] == 2 else _divergence_nd
-    return kernel(indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, u)
+    return kernel(row_blocks(kind, True), indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, u)
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_2d(indptr, indices, rij, f, r, coef, weights, kind, u):
+def _divergence_2d(blocks, indptr, indices, rij, f, r, coef, weights, kind, u):
     """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
     n = indptr.shape[0] - 1
     out = np.zeros(n)
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        ux, uy = u[i, 0], u[i, 1]
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2:
                 continue
-            s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
-        out[i] = s
+            ux, uy = u[i, 0], u[i, 1]
+            s = 0.0
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] == 2:
+                    continue
+                s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
+            out[i] = s
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_nd(indptr, indices, rij, f, r, coef, weights, kind, u):
+def _divergence_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, u):
     n, d = indptr.shape[0] - 1, rij.shape[1]
     out = np.zeros(n)
-    for i in nb.prange(n):
-        if kind[i] == 2:
-            continue
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] == 2:
                 continue
-            dot = 0.0
-            for a in range(d):
-                dot += (u[j, a] - u[i, a]) * rij[k, a]
-            s += _factor(f, r, coef, weights, k) * dot
-        out[i] = s
+            s = 0.0
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if kind[j] == 2:
+                    continue
+                dot = 0.0
+                for a in range(d):
+                    dot += (u[j, a] - u[i, a]) * rij[k, a]
+                s += _factor(f, r, coef, weights, k) * dot
+            out[i] = s
     return out
 
 

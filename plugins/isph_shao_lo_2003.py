@@ -63,8 +63,8 @@ from scipy.spatial import cKDTree
 import mpsph
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums, skip_dummy,
-                            viscosity_coefficients, viscous_pairwise)
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
+                            skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.viscous_limits import free_patch_limit
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
@@ -73,64 +73,66 @@ DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 # ----------------------------------------------------------------------------- numba kernels
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
     """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m)."""
     n, d = indptr.shape[0] - 1, rij.shape[1]
     m = t.shape[2]
     out = np.zeros((n, m))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        ai = 1.0 / (n_i[i] * n_i[i])
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
                 continue
-            aj = 1.0 / (n_i[j] * n_i[j])
-            f = -dw[k] / r[k]
-            for a in range(d):
-                g = f * rij[k, a]
-                for b in range(m):
-                    out[i, b] += (t[i, a, b] * ai + t[j, a, b] * aj) * g
-        for b in range(m):
-            out[i, b] *= coef
+            ai = 1.0 / (n_i[i] * n_i[i])
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+                    continue
+                aj = 1.0 / (n_i[j] * n_i[j])
+                f = -dw[k] / r[k]
+                for a in range(d):
+                    g = f * rij[k, a]
+                    for b in range(m):
+                        out[i, b] += (t[i, a, b] * ai + t[j, a, b] * aj) * g
+            for b in range(m):
+                out[i, b] *= coef
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence_22(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
     """:func:`_symmetric_divergence` for d = m = 2 with the row's sums in scalars (the same additions
     in the same order, so the same result; 0.5 of the time on the flagship's pairs)."""
     n = indptr.shape[0] - 1
     out = np.zeros((n, 2))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        ai = 1.0 / (n_i[i] * n_i[i])
-        t00, t01, t10, t11 = t[i, 0, 0] * ai, t[i, 0, 1] * ai, t[i, 1, 0] * ai, t[i, 1, 1] * ai
-        s0 = 0.0
-        s1 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
                 continue
-            aj = 1.0 / (n_i[j] * n_i[j])
-            f = -dw[k] / r[k]
-            g = f * rij[k, 0]
-            s0 += (t00 + t[j, 0, 0] * aj) * g
-            s1 += (t01 + t[j, 0, 1] * aj) * g
-            g = f * rij[k, 1]
-            s0 += (t10 + t[j, 1, 0] * aj) * g
-            s1 += (t11 + t[j, 1, 1] * aj) * g
-        out[i, 0] = s0 * coef
-        out[i, 1] = s1 * coef
+            ai = 1.0 / (n_i[i] * n_i[i])
+            t00, t01, t10, t11 = t[i, 0, 0] * ai, t[i, 0, 1] * ai, t[i, 1, 0] * ai, t[i, 1, 1] * ai
+            s0 = 0.0
+            s1 = 0.0
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+                    continue
+                aj = 1.0 / (n_i[j] * n_i[j])
+                f = -dw[k] / r[k]
+                g = f * rij[k, 0]
+                s0 += (t00 + t[j, 0, 0] * aj) * g
+                s1 += (t01 + t[j, 0, 1] * aj) * g
+                g = f * rij[k, 1]
+                s0 += (t10 + t[j, 1, 0] * aj) * g
+                s1 += (t11 + t[j, 1, 1] * aj) * g
+            out[i, 0] = s0 * coef
+            out[i, 1] = s1 * coef
     return out
 
 
 def _divergence_of_tensor(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
     """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies)."""
     kernel = _symmetric_divergence_22 if rij.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
-    return kernel(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies)
+    return kernel(row_blocks(kind), indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies)
 
 
 @nb.njit(cache=True)

@@ -89,7 +89,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 from mpsph.viscous_limits import free_patch_limit, viscous_jacobian
@@ -109,60 +109,62 @@ def _mps_weight(r, re):
 
 
 @nb.njit(cache=True, parallel=True)
-def _stress_divergence(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
+def _stress_divergence(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
     """coef * sum_j (tau_i + tau_j) . grad_i W_ij / (self_w + sum_j W_ij) on FLUID rows (eq. 8)."""
     n, d = indptr.shape[0] - 1, rij.shape[1]
     out = np.zeros((n, d))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        den = self_w
-        acc = np.zeros(d)
-        for k in range(indptr[i], indptr[i + 1]):
-            den += w[k]
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
                 continue
-            f = -dw[k] / r[k]  # grad_i W_ij = f * r_ij, r_ij = x_j - x_i
-            for a in range(d):
-                g = f * rij[k, a]
+            den = self_w
+            acc = np.zeros(d)
+            for k in range(indptr[i], indptr[i + 1]):
+                den += w[k]
+                j = indices[k]
+                if kind[j] == 2 or r[k] == 0.0:
+                    continue
+                f = -dw[k] / r[k]  # grad_i W_ij = f * r_ij, r_ij = x_j - x_i
+                for a in range(d):
+                    g = f * rij[k, a]
+                    for b in range(d):
+                        acc[b] += (tau[i, a, b] + tau[j, a, b]) * g
+            if den > 0.0:
                 for b in range(d):
-                    acc[b] += (tau[i, a, b] + tau[j, a, b]) * g
-        if den > 0.0:
-            for b in range(d):
-                out[i, b] = coef * acc[b] / den
+                    out[i, b] = coef * acc[b] / den
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _stress_divergence_2d(indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
+def _stress_divergence_2d(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
     """:func:`_stress_divergence` written out for two dimensions, the sums in scalars: the same sums to
     the bit (the same products added in the same order), 0.176 -> 0.078 us per particle-step on the
     flagship at t = 0.3 s (cProfile, one thread; the general loop allocated its accumulator in every row)."""
     n = indptr.shape[0] - 1
     out = np.zeros((n, 2))
-    for i in nb.prange(n):
-        if kind[i] != 0:
-            continue
-        t00, t01, t10, t11 = tau[i, 0, 0], tau[i, 0, 1], tau[i, 1, 0], tau[i, 1, 1]
-        den = self_w
-        s0 = 0.0
-        s1 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            den += w[k]
-            j = indices[k]
-            if kind[j] == 2 or r[k] == 0.0:
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
                 continue
-            f = -dw[k] / r[k]
-            g0 = f * rij[k, 0]
-            s0 += (t00 + tau[j, 0, 0]) * g0
-            s1 += (t01 + tau[j, 0, 1]) * g0
-            g1 = f * rij[k, 1]
-            s0 += (t10 + tau[j, 1, 0]) * g1
-            s1 += (t11 + tau[j, 1, 1]) * g1
-        if den > 0.0:
-            out[i, 0] = coef * s0 / den
-            out[i, 1] = coef * s1 / den
+            t00, t01, t10, t11 = tau[i, 0, 0], tau[i, 0, 1], tau[i, 1, 0], tau[i, 1, 1]
+            den = self_w
+            s0 = 0.0
+            s1 = 0.0
+            for k in range(indptr[i], indptr[i + 1]):
+                den += w[k]
+                j = indices[k]
+                if kind[j] == 2 or r[k] == 0.0:
+                    continue
+                f = -dw[k] / r[k]
+                g0 = f * rij[k, 0]
+                s0 += (t00 + tau[j, 0, 0]) * g0
+                s1 += (t01 + tau[j, 0, 1]) * g0
+                g1 = f * rij[k, 1]
+                s0 += (t10 + tau[j, 1, 0]) * g1
+                s1 += (t11 + tau[j, 1, 1]) * g1
+            if den > 0.0:
+                out[i, 0] = coef * s0 / den
+                out[i, 1] = coef * s1 / den
     return out
 
 
@@ -295,8 +297,8 @@ class XiangChenOperators(mpsph.OperatorSet):
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
         kernel = _stress_divergence_2d if pairs.rij.shape[1] == 2 else _stress_divergence
-        return kernel(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw, pairs.kind, tau, self_w,
-                      1.0 / rho)
+        return kernel(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw,
+                      pairs.kind, tau, self_w, 1.0 / rho)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         """(1/rho) <div tau>_i of eq. (8); with ``null_mode_damping`` c > 0 plus c (L_mu u - D_mu u)/rho,

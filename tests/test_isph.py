@@ -271,7 +271,8 @@ def test_the_2d_symmetric_divergence_is_the_general_one(seed):
     dw = KERNEL.derivative(r, RE, 2)
     n_i = rng.uniform(0.5, 2.0, len(x)) / L0**2
     t = rng.normal(size=(len(x), 2, 2))
+    one = np.array([0, len(x)])  # the rows as one block
     for with_dummies in (False, True):
         np.testing.assert_array_equal(
-            _symmetric_divergence_22(indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies),
-            _symmetric_divergence(indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies))
+            _symmetric_divergence_22(one, indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies),
+            _symmetric_divergence(one, indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies))

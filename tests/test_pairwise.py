@@ -26,16 +26,42 @@ def test_the_2d_pair_loops_are_the_general_ones(seed, use_min, wall_rows):
     rng, x, indptr, indices, rij, r, kind, f = cloud(seed)
     phi = rng.normal(size=(len(x), 2))
     u = rng.normal(size=(len(x), 2))
+    one = np.array([0, len(x)])  # the rows as one block
     for weights in (False, True):  # a factor per pair, or weights whose factor 1.7 w/r^2 the loop forms
         args = (indptr, indices, rij, f, r, 1.7, weights, kind)
-        np.testing.assert_array_equal(pairwise._gradient_2d(*args, phi, use_min, wall_rows),
-                                      pairwise._gradient_nd(*args, phi, use_min, wall_rows))
-        np.testing.assert_array_equal(pairwise._divergence_2d(*args, u), pairwise._divergence_nd(*args, u))
+        np.testing.assert_array_equal(pairwise._gradient_2d(one, *args, phi, use_min, wall_rows),
+                                      pairwise._gradient_nd(one, *args, phi, use_min, wall_rows))
+        np.testing.assert_array_equal(pairwise._divergence_2d(one, *args, u), pairwise._divergence_nd(one, *args, u))
         if not use_min:  # both components of a vector field in one pass
-            np.testing.assert_array_equal(pairwise._gradient_2d_vector(*args, phi, False, wall_rows),
-                                          pairwise._gradient_nd(*args, phi, False, wall_rows))
-    np.testing.assert_array_equal(pairwise._apply_pairwise_2d(indptr, indices, kind, f, u, wall_rows),
-                                  pairwise._apply_pairwise_nd(indptr, indices, kind, f, u, wall_rows))
+            np.testing.assert_array_equal(pairwise._gradient_2d_vector(one, *args, phi, False, wall_rows),
+                                          pairwise._gradient_nd(one, *args, phi, False, wall_rows))
+    np.testing.assert_array_equal(pairwise._apply_pairwise_2d(one, indptr, indices, kind, f, u, wall_rows),
+                                  pairwise._apply_pairwise_nd(one, indptr, indices, kind, f, u, wall_rows))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), parts=st.integers(1, 9), wall_rows=st.booleans())
+def test_row_blocks_share_the_rows_evenly_and_leave_the_sums_alone(seed, parts, wall_rows):
+    """The ranges cover the rows in order, hold the computed rows (FLUID, and WALL with wall_rows) within
+    one of an even share each, and a kernel over any split gives the one-block sums to the bit."""
+    rng, x, indptr, indices, rij, r, kind, f = cloud(seed)
+    blocks = pairwise._row_blocks(kind, wall_rows, parts)
+    assert blocks.shape == (parts + 1,) and blocks[0] == 0 and blocks[-1] == len(x)
+    assert np.all(np.diff(blocks) >= 0)
+    active = (kind == 0) | ((kind == 1) & wall_rows)
+    upto = np.concatenate([[0], np.cumsum(active)])
+    share = upto[blocks[1:]] - upto[blocks[:-1]]
+    assert share.sum() == active.sum() and share.max() <= np.ceil(active.sum() / parts) + 1
+    one = np.array([0, len(x)])
+    u = rng.normal(size=(len(x), 2))
+    args = (indptr, indices, rij, f, r, 1.7, True, kind)
+    np.testing.assert_array_equal(pairwise._gradient_2d_vector(blocks, *args, u, False, wall_rows),
+                                  pairwise._gradient_2d_vector(one, *args, u, False, wall_rows))
+    np.testing.assert_array_equal(pairwise._divergence_2d(blocks, *args, u), pairwise._divergence_2d(one, *args, u))
+    mu = rng.uniform(0.1, 2.0, len(x))
+    np.testing.assert_array_equal(
+        pairwise._viscous_pairwise_2d(blocks, indptr, indices, f, kind, mu, 1.3, False, True, u),
+        pairwise._viscous_pairwise_2d(one, indptr, indices, f, kind, mu, 1.3, False, True, u))
 
 
 @settings(max_examples=10, deadline=None)

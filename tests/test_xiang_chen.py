@@ -630,4 +630,5 @@ def test_the_2d_stress_divergence_is_the_general_one_to_the_bit():
     kind = rng.choice(np.array([FLUID, WALL, DUMMY], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
     tau = rng.normal(size=(len(x), 2, 2))
     args = (indptr, indices, rij, r, w, dw, kind, tau, 0.7, 1.3)
-    np.testing.assert_array_equal(_stress_divergence_2d(*args), _stress_divergence(*args))
+    one = np.array([0, len(x)])  # the rows as one block
+    np.testing.assert_array_equal(_stress_divergence_2d(one, *args), _stress_divergence(one, *args))
