@@ -73,8 +73,8 @@ DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 # ----------------------------------------------------------------------------- numba kernels
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
-    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m)."""
+def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
+    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m), inv_n2 = 1/n^2."""
     n, d = indptr.shape[0] - 1, rij.shape[1]
     m = t.shape[2]
     out = np.zeros((n, m))
@@ -82,12 +82,12 @@ def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coe
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] != 0:
                 continue
-            ai = 1.0 / (n_i[i] * n_i[i])
+            ai = inv_n2[i]
             for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
                 if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
                     continue
-                aj = 1.0 / (n_i[j] * n_i[j])
+                aj = inv_n2[j]
                 f = -dw[k] / r[k]
                 for a in range(d):
                     g = f * rij[k, a]
@@ -99,7 +99,7 @@ def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coe
 
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
+def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
     """:func:`_symmetric_divergence` for d = m = 2 with the row's sums in scalars (the same additions
     in the same order, so the same result; 0.5 of the time on the flagship's pairs)."""
     n = indptr.shape[0] - 1
@@ -108,7 +108,7 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, n_i, t, 
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] != 0:
                 continue
-            ai = 1.0 / (n_i[i] * n_i[i])
+            ai = inv_n2[i]
             t00, t01, t10, t11 = t[i, 0, 0] * ai, t[i, 0, 1] * ai, t[i, 1, 0] * ai, t[i, 1, 1] * ai
             s0 = 0.0
             s1 = 0.0
@@ -116,7 +116,7 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, n_i, t, 
                 j = indices[k]
                 if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
                     continue
-                aj = 1.0 / (n_i[j] * n_i[j])
+                aj = inv_n2[j]
                 f = -dw[k] / r[k]
                 g = f * rij[k, 0]
                 s0 += (t00 + t[j, 0, 0] * aj) * g
@@ -129,10 +129,11 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, n_i, t, 
     return out
 
 
-def _divergence_of_tensor(indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies):
-    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies)."""
+def _divergence_of_tensor(indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
+    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies), given
+    1/n^2 per particle (the same numbers as 1/(n_j n_j) formed per pair, without its division there)."""
     kernel = _symmetric_divergence_22 if rij.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
-    return kernel(row_blocks(kind), indptr, indices, rij, r, dw, kind, n_i, t, coef, with_dummies)
+    return kernel(row_blocks(kind), indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies)
 
 
 @nb.njit(cache=True)
@@ -149,12 +150,12 @@ def _correct(x, u, x_n, u_n, acc, kind, dt, trapezoidal):
 
 
 @nb.njit(cache=True, parallel=True)
-def _volume_factor(indptr, indices, r, dw, n_i):
-    """-V_j W'_ij / r_ij per pair, V_j = 1/n_j (0 at r = 0)."""
+def _volume_factor(indptr, indices, r, dw, volume):
+    """-V_j W'_ij / r_ij per pair, V_j = 1/n_j given per particle (0 at r = 0)."""
     f = np.empty(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
         for k in range(indptr[i], indptr[i + 1]):
-            f[k] = -(1.0 / n_i[indices[k]]) * dw[k] / r[k] if r[k] > 0.0 else 0.0
+            f[k] = -volume[indices[k]] * dw[k] / r[k] if r[k] > 0.0 else 0.0
     return f
 
 
@@ -208,6 +209,11 @@ class SPHOperators(mpsph.OperatorSet):
         """n_i = W(0) + sum_j W_ij (1/m^dim), all kinds; cached on the pairs."""
         return pairs.cached("sph_n", lambda: row_sums(pairs.indptr, pairs.w, self.kernel.self_weight(pairs.re, self.dim)))
 
+    def _inverse_square_density(self, pairs):
+        """1/n_i^2 (m^(2 dim)), cached on the pairs: the weights of the symmetric divergence, formed once a
+        particle instead of once a pair."""
+        return pairs.cached("sph_inv_n2", lambda: 1.0 / np.square(self.number_density(pairs)))
+
     def reference_density(self, re):
         if re not in self._n0:
             self._n0[re] = lattice_density(self.kernel, self.l0, re, self.dim)
@@ -229,7 +235,7 @@ class SPHOperators(mpsph.OperatorSet):
     def _pair_factor(self, pairs):
         """-V_j W'_ij / r_ij per pair (0 at r = 0): sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
         return pairs.cached("sph_f", lambda: _volume_factor(pairs.indptr, pairs.indices, pairs.r, pairs.dw,
-                                                            self.number_density(pairs)))
+                                                            1.0 / self.number_density(pairs)))
 
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
@@ -256,7 +262,8 @@ class SPHOperators(mpsph.OperatorSet):
         """(1/rho grad p)_i, symmetric form, FLUID rows; dummies take part with the pressure they are given."""
         t = np.ascontiguousarray(np.asarray(p, dtype=np.float64)[:, None, None] * np.eye(self.dim)[None])
         return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
-                                     self.number_density(pairs), t, self.reference_density(pairs.re) / rho, True)
+                                     self._inverse_square_density(pairs), t,
+                                     self.reference_density(pairs.re) / rho, True)
 
     # ------------------------------------------------------------------ viscosity
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
@@ -268,7 +275,8 @@ class SPHOperators(mpsph.OperatorSet):
 
     def _divergence_of(self, pairs, tau, rho):
         return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
-                                     self.number_density(pairs), tau, self.reference_density(pairs.re) / rho, False)
+                                     self._inverse_square_density(pairs), tau,
+                                     self.reference_density(pairs.re) / rho, False)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         u = np.ascontiguousarray(u, dtype=np.float64)

@@ -269,10 +269,10 @@ def test_the_2d_symmetric_divergence_is_the_general_one(seed):
     indptr, indices, rij, r = NeighbourSearch(RE, 0.0).pairs(x, RE)
     kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
     dw = KERNEL.derivative(r, RE, 2)
-    n_i = rng.uniform(0.5, 2.0, len(x)) / L0**2
+    inv_n2 = (rng.uniform(0.5, 2.0, len(x)) / L0**2) ** -2.0
     t = rng.normal(size=(len(x), 2, 2))
     one = np.array([0, len(x)])  # the rows as one block
     for with_dummies in (False, True):
         np.testing.assert_array_equal(
-            _symmetric_divergence_22(one, indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies),
-            _symmetric_divergence(one, indptr, indices, rij, r, dw, kind, n_i, t, 0.7, with_dummies))
+            _symmetric_divergence_22(one, indptr, indices, rij, r, dw, kind, inv_n2, t, 0.7, with_dummies),
+            _symmetric_divergence(one, indptr, indices, rij, r, dw, kind, inv_n2, t, 0.7, with_dummies))
