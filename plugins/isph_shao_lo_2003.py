@@ -61,6 +61,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import mpsph
+from mpsph.collision import collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
@@ -373,6 +374,11 @@ class ISPHPressure(mpsph.PressureSolver):
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
         preconditioner: Literal["auto", "amg", "ssor", "jacobi", "none"] = mpsph.param(
             "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, SSOR, Jacobi, none, or auto by size")
+        collision: bool = mpsph.param(
+            False, unit="1", description="inelastic collision of particles closer than collision_distance at x* "
+            "(mpsph.collision, the MPS codes' model; not part of Shao & Lo 2003)")
+        collision_distance: float = mpsph.param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
+        restitution: float = mpsph.param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)
@@ -387,6 +393,15 @@ class ISPHPressure(mpsph.PressureSolver):
                 else np.zeros(0, dtype=np.int64)
             self._backing = (dummies if walls.size else dummies[:0], nearest)
         return self._backing
+
+    def predicted(self, ctx):
+        """With ``collision``: the pair collision at x*, before the free-surface detection
+        (:func:`mpsph.collision.collide`). At a spreading front the density ratio flags the dry wall
+        particles ahead of it as free surface, p = 0, so nothing in the projection keeps a front particle
+        out of the floor (Martin & Moyce at a/l0 = 40 and 60: 1.001 and 1.007 l0 deep by t = 0.1 s)."""
+        prm = self.params
+        if prm.collision:
+            collide(ctx, prm.collision_distance * ctx.l0, prm.restitution)
 
     def solve(self, ctx):
         prm, st, ops = self.params, ctx.state, ctx.operators

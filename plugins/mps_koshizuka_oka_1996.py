@@ -59,6 +59,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
+from mpsph.collision import collide
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants
@@ -263,31 +264,6 @@ class MPSOperators(mpsph.OperatorSet):
 # ----------------------------------------------------------------------------- pressure solve
 
 @nb.njit(cache=True)
-def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
-    """Velocities after pairwise inelastic collisions of approaching particles closer than distance."""
-    n, d = u.shape
-    out = u.copy()
-    hits = 0
-    for i in range(n):
-        if kind[i] != 0:
-            continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if kind[j] == 2 or r[k] >= distance or r[k] == 0.0:
-                continue
-            approach = 0.0
-            for a in range(d):
-                approach += (u[i, a] - u[j, a]) * rij[k, a] / r[k]
-            if approach > 0.0:
-                hits += 1
-                # equal masses: each partner of a fluid pair takes half the impulse; walls are immovable
-                share = 0.5 if kind[j] == 0 else 1.0
-                for a in range(d):
-                    out[i, a] -= share * (1.0 + restitution) * approach * rij[k, a] / r[k]
-    return out, hits
-
-
-@nb.njit(cache=True)
 def _correct(x, u, acc, kind, dt):
     """On FLUID particles, in place: du = -dt acc, u += du, x += dt du (the correction)."""
     for i in range(x.shape[0]):
@@ -335,16 +311,9 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         particles closer than collision_distance exchange (1 + restitution) of their approach speed,
         from the pairs within that distance alone (a few a particle), so the stages' pairs are formed
         once, after any particle moved."""
-        prm, st = self.params, ctx.state
-        if not prm.collision:
-            return
-        distance = prm.collision_distance * ctx.l0
-        pairs = ctx.pairs_within(distance)
-        u_new, hits = _collide(pairs.indptr, pairs.indices, pairs.rij, pairs.r, st.kind, st.u, distance, prm.restitution)
-        if hits:
-            st.x += ctx.dt * (u_new - st.u)
-            st.u = u_new
-            ctx.moved()
+        prm = self.params
+        if prm.collision:
+            collide(ctx, prm.collision_distance * ctx.l0, prm.restitution)
 
     def solve(self, ctx):
         prm, st, ops = self.params, ctx.state, ctx.operators

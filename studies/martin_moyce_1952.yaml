@@ -12,6 +12,12 @@
 #   `attached`): droplets thrown ahead of the surge are not the front. With it the fronts at 40 and
 #   60 differ by 1.2% at the data points (2.3% at worst over all samples, at T = 0.6, where one
 #   spacing of the coarser run is 2.2% of the front).
+# ISPH takes the pair collision of the MPS methods (isph_ppe's `collision`, not in Shao & Lo 2003):
+# at the spreading front the density ratio flags the dry wall particles ahead of it as free surface,
+# p = 0 there, and without it a front particle sank past the floor's first wall layer at a/l0 = 40
+# and 60 (1.001 and 1.007 l0 deep at t = 0.096 and 0.105 s, stopped by the wall guard). With it the
+# runs finish: raw error at most 16.6%, 17.8% and 18.0% at a/l0 = 20, 40, 60, fitted shift 0.22-0.26,
+# shifted error at most 1.9%, 1.8%, 1.9% (at a/l0 = 20 without it: 16.0%, 0.21, 1.9%).
 name: martin_moyce_1952
 description: >
   Classic MPS, the SPH-kernel MPS (Xiang & Chen 2012) and ISPH (Shao & Lo 2003) on the collapse of
@@ -48,7 +54,7 @@ methods:
     kernel: cubic_spline
     operators: sph
     free_surface: {name: density_ratio, threshold: 0.99}
-    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true}
+    pressure: {name: isph_ppe, source: divergence_free, clip_negative: true, collision: true}
     radii: {operators: 2.6, free_surface: 2.6, pressure: 2.6}
     wall_velocity: free_slip
 resolutions: [0.0028575, 0.00142875, 0.0009525]   # l0 in m: a/l0 = 20, 40, 60

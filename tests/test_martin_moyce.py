@@ -53,31 +53,13 @@ def full_study(registry, tmp_path_factory):
     return run_study(load("martin_moyce_1952.yaml", registry), tmp_path_factory.mktemp("mm"), quiet=True)
 
 
-def _wall_stopped(row) -> bool:
-    """ISPH at a/l0 = 40 and 60 (see test_isph_finishes_at_a_l0_40_and_60)."""
-    return row["method"] == "isph" and row["spacing"] < 0.002
-
-
 @pytest.mark.slow
 def test_martin_moyce_study(full_study):
-    """Every resolution within the raw and time-shifted bounds (but ISPH at a/l0 = 40 and 60, below)."""
+    """Every method at every resolution within the raw and time-shifted bounds. ISPH needs its pair
+    collision for it (the study's comment says why; without it the wall guard stopped a/l0 = 40 and 60)."""
     for row in full_study.rows:
         print(f"\n{row['case']}: raw {row['front_error_max']:.3f} shift {row['front_shift']:.3f} "
               f"shifted {row['front_shifted_error_max']:.3f} wall {row['wall_seconds']:.0f} s")
-        if not _wall_stopped(row):
-            _check(row)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="ISPH at a/l0 = 40 and 60 is stopped by the wall guard (a fluid particle "
-                   "1.001 l0 and 1.007 l0 beyond the floor's surface, past its first wall layer, at steps 962 and 1050, "
-                   "t = 0.096 and 0.105 s; the guard's bound is 1 l0): at the spreading front the dry wall particles "
-                   "ahead of it are flagged free surface by the density ratio, so they hold p = 0 and do not repel the "
-                   "front's particles. The same with the code of 13 December (the guard came after this test).")
-def test_isph_finishes_at_a_l0_40_and_60(full_study):
-    rows = [row for row in full_study.rows if _wall_stopped(row)]
-    assert len(rows) == 2
-    for row in rows:
         _check(row)
 
 
@@ -120,12 +102,11 @@ def test_compare_reports_the_difference_between_resolutions(registry):
 
 @pytest.mark.slow
 def test_three_methods_agree_at_the_finest_resolution(full_study):
-    """a/l0 = 60: at every data point the fronts of the methods within 5% of each other ((max - min)/min
-    of Z over the methods): classic MPS and the SPH-kernel MPS, while ISPH is stopped there by the wall
-    guard (test_isph_finishes_at_a_l0_40_and_60)."""
+    """a/l0 = 60: at every data point the fronts of the three methods within 5% of each other
+    ((max - min)/min of Z over the methods)."""
     finest = min(row["spacing"] for row in full_study.rows)
-    rows = [row for row in full_study.rows if row["spacing"] == finest and not _wall_stopped(row)]
-    assert len(rows) == 2
+    rows = [row for row in full_study.rows if row["spacing"] == finest]
+    assert len(rows) == 3
     Z = np.array([[p["Z"] for p in row["front_points"]] for row in rows])
     spread = (Z.max(axis=0) - Z.min(axis=0)) / Z.min(axis=0)
     print("\nspread of the three fronts at the data points: " + ", ".join(f"{s:.3f}" for s in spread))
