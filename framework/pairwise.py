@@ -35,10 +35,10 @@ def row_blocks(kind, wall_rows=False):
     """One range of rows per numba thread, each with the same number of FLUID rows (and WALL rows with
     ``wall_rows``): the pair kernels below run ``prange`` over these ranges. A static split of all rows
     gave the first thread the fluid and the last the walls (a scene numbers its fluid first): on the
-    flagship's 3,256 particles, 2,000 of them fluid, a velocity gradient on two threads took 169 us,
-    0.81 of one thread's 208 (the first half of the rows holds 1,628 of the 2,000 fluid rows); over
-    balanced ranges 121 us, 0.58 (3.1 l0 pairs at t = 0.3 s, medians of 61). The rows are computed
-    alike in any split, so the results do not depend on the thread count."""
+    flagship's 3,256 particles, whose first 1,628 rows hold 1,628 of the 2,000 fluid rows, the velocity
+    and pressure gradients on two threads took 0.81-0.82 of one thread's time, and over balanced
+    ranges 0.69-0.76 of that (docs/performance.md, item 38). The rows are computed alike in any
+    split, so the results do not depend on the thread count."""
     parts = nb.get_num_threads()
     if parts == 1:
         return np.array([0, kind.shape[0]])
