@@ -49,7 +49,7 @@ def test_front_position_coarse(registry, tmp_path):
 
 @pytest.fixture(scope="module")
 def full_study(registry, tmp_path_factory):
-    """The full study, three methods at a/l0 = 20, 40, 60 (about 45 minutes on 2 cores)."""
+    """The full study, three methods at a/l0 = 20, 40, 60 (5.5 minutes on 2 cores, 17 December)."""
     return run_study(load("martin_moyce_1952.yaml", registry), tmp_path_factory.mktemp("mm"), quiet=True)
 
 
