@@ -9,7 +9,7 @@ One step (predictor-corrector, Koshizuka & Oka 1996; the same frame serves proje
                     enter as ``Method.wall_velocity`` says (no_slip, mirror, free_slip: mpsph.walls)
 3. ``predict``      u* = u^n + dt (a_visc + g) (explicit; implicit: u* from the solve), x* = x^n + dt u*
 4. ``wall_motion``  (only if some wall moves) walls advance with their prescribed velocity;
-                    then the pressure solver's ``predicted`` adjusts u*, x* (classic MPS: collisions)
+                    then the pressure solver's ``predicted`` adjusts u*, x* (collisions: classic MPS, ISPH if asked)
 5. ``free_surface`` (only if the scene has a free surface) flags at x*
 6. ``pressure``     the pressure solver writes p and corrects u and x
 Pairs are computed on demand per stage radius, once per position update (:class:`StepContext`).
