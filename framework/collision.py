@@ -5,13 +5,25 @@ v = (u_i - u_j) . (x_j - x_i)/|x_j - x_i| > 0, loses (1 + e) of it along the lin
 coefficient of restitution: a FLUID pair half each (equal masses), a FLUID particle against a WALL
 particle all of it (walls are immovable); DUMMY particles take no part. The moved particles' x*
 shifts by dt times their velocity change. A pressure solver calls :func:`collide` from
-:meth:`mpsph.PressureSolver.predicted`, before the free-surface detection.
+:meth:`mpsph.PressureSolver.predicted`, before the free-surface detection, and takes its parameters
+by deriving its ``Params`` from :class:`CollisionParams`.
 """
 from __future__ import annotations
 
 import numba as nb
 
 from .context import StepContext
+from .params import Params, param
+
+
+class CollisionParams(Params):
+    """The collision's parameters, for a pressure solver's ``Params`` to derive from (off unless a
+    solver's own default or the study turns it on)."""
+
+    collision: bool = param(False, unit="1", description="inelastic collision of particles closer than "
+                            "collision_distance at x* (mpsph.collision)")
+    collision_distance: float = param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
+    restitution: float = param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")
 
 
 @nb.njit(cache=True)

@@ -61,7 +61,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import mpsph
-from mpsph.collision import collide
+from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
@@ -357,7 +357,7 @@ class ISPHPressure(mpsph.PressureSolver):
     name = "isph_ppe"
     stages = ("pressure", "operators")
 
-    class Params(mpsph.Params):
+    class Params(CollisionParams):
         source: Literal["density_invariant", "divergence_free", "mixed"] = mpsph.param(
             "divergence_free", unit="1", description="PPE source: gamma (rho0 - rho*)/(rho0 dt^2) (Shao & Lo 2003), "
             "div u*/dt (Cummins & Rudman 1999), or their sum (mixed, Asai et al. 2012)")
@@ -374,11 +374,6 @@ class ISPHPressure(mpsph.PressureSolver):
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
         preconditioner: Literal["auto", "amg", "ssor", "jacobi", "none"] = mpsph.param(
             "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, SSOR, Jacobi, none, or auto by size")
-        collision: bool = mpsph.param(
-            False, unit="1", description="inelastic collision of particles closer than collision_distance at x* "
-            "(mpsph.collision, the MPS codes' model; not part of Shao & Lo 2003)")
-        collision_distance: float = mpsph.param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
-        restitution: float = mpsph.param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)

@@ -59,7 +59,7 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.collision import collide
+from mpsph.collision import CollisionParams, collide
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants
@@ -281,7 +281,7 @@ class MPSPressurePoisson(mpsph.PressureSolver):
     name = "mps_ppe"
     stages = ("pressure", "operators", "free_surface")
 
-    class Params(mpsph.Params):
+    class Params(CollisionParams):
         source: Literal["number_density", "mixed"] = mpsph.param(
             "mixed", unit="1", description="PPE source: number-density deviation (Koshizuka & Oka 1996) or "
             "the mixed divergence + density source of Tanaka & Masunaga 2010")
@@ -298,8 +298,6 @@ class MPSPressurePoisson(mpsph.PressureSolver):
             "auto", unit="1", description="CG preconditioner: smoothed-aggregation AMG (pyamg), SSOR, Jacobi, none, "
             "or auto (SSOR below mpsph.linalg.AUTO_AMG_THRESHOLD unknowns, AMG above)")
         collision: bool = mpsph.param(True, unit="1", description="inelastic collision of particles closer than collision_distance")
-        collision_distance: float = mpsph.param(0.5, unit="l0", gt=0.0, description="collision distance as a multiple of l0")
-        restitution: float = mpsph.param(0.2, unit="1", ge=0.0, le=1.0, description="coefficient of restitution of the collision")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)
