@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .neighbours import NeighbourSearch
+from .neighbours import NeighbourSearch, _periods, separations
 from .state import Pairs, State
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -54,6 +54,7 @@ class StepContext:
                  search: NeighbourSearch, timer: StageTimer | None = None) -> None:
         self.state, self.rho, self.dt, self.l0, self.gravity = state, rho, dt, l0, gravity
         self.kernel, self.operators, self.radii, self.search = kernel, operators, radii, search
+        self.period = _periods(search.period, search.origin, state.dim)[0]  # m per axis, 0: open
         self.timer = timer if timer is not None else StageTimer()
         self.previous: tuple[np.ndarray, np.ndarray] | None = None
         self._cache: dict[float, Pairs] = {}
@@ -91,22 +92,28 @@ class StepContext:
             with self.timer("neighbours"):
                 if larger:
                     p = self._cache[min(larger)]
-                    found = {re: self.search.subset((p.indptr, p.indices, p.rij, p.r), re)}
+                    found = {re: self.search.subset((p.indptr, p.indices, p.r), re)}
+                    x = p.x
                 else:
                     wanted = [re] if alone else sorted({re} | {q for q in self._pending if q not in self._cache},
                                                        reverse=True)
                     found = dict(zip(wanted, self.search.pairs_many(self.state.x, wanted)))
+                    # the positions the pairs were formed at, which the kernels read the separations
+                    # from: a copy, as the state's own change in place (a collision, the correction)
+                    x = np.array(self.state.x, dtype=np.float64, order="C")
             if not alone:
                 self._pending.clear()
             with self.timer("kernel"):
                 for q, arrays in found.items():
-                    self._add(q, *arrays)
+                    self._add(q, *arrays, x)
             cached = self._cache[re]
         return cached
 
-    def _add(self, re: float, indptr, indices, rij, r) -> None:
-        """Cache the pairs of radius re with their weights; the derivative is computed if read."""
-        d, kernel = self.state.dim, self.kernel
-        self._cache[re] = Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d),
-                                lambda: kernel.derivative(r, re, d), self.state.kind)
+    def _add(self, re: float, indptr, indices, r, x) -> None:
+        """Cache the pairs of radius re with their weights; the derivative and the separations are
+        computed if read."""
+        d, kernel, period = self.state.dim, self.kernel, self.period
+        self._cache[re] = Pairs(re, indptr, indices, lambda: separations(indptr, indices, x, period), r,
+                                kernel.weight(r, re, d), lambda: kernel.derivative(r, re, d), self.state.kind,
+                                x, period)
         self.pair_builds += 1

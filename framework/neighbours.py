@@ -61,17 +61,23 @@ def _sort_rows(indptr, indices):
 
 
 @nb.njit(cache=True)
-def _empty_pairs(indptr, d):
-    """Uninitialised (indices, rij, r) for the pairs of the CSR row pointer indptr in d dimensions."""
+def _empty_pairs(indptr):
+    """Uninitialised (indices, r) for the pairs of the CSR row pointer indptr."""
     m = indptr[indptr.shape[0] - 1]
-    return np.empty(m, dtype=np.int64), np.empty((m, d)), np.empty(m)
+    return np.empty(m, dtype=np.int64), np.empty(m)
 
 
+# A pair list holds (indptr, indices, r): the separations x_j - x_i are not stored but formed again
+# by the kernels that need them (mpsph.pairwise.separation, the same numbers): writing them was two
+# thirds of the filter's time. On the flagship's 3,256 particles, one thread, medians of 9 rounds:
+# the 4.1 l0 filter 0.81 of the time with (indices, r) against (indices, rij, r), the two cuts to 3.1
+# and 2.1 l0 0.65 (0.53 in one pass, _cut_two); a divergence forming x_j - x_i from the positions
+# took 1.01 of the time of one reading them (docs/performance.md, item 40).
 @nb.njit(cache=True, parallel=True)
 def _filter(x, re, cand_ptr, cand_idx, period):
-    """Pairs closer than re among the candidates: CSR (indptr, indices, rij, r), rij = x_j - x_i
-    (minimum image), r = |rij|; rows keep the candidates' (ascending) order. The squared distance of
-    each candidate is computed once, in the counting pass, and kept for the filling one."""
+    """Pairs closer than re among the candidates: CSR (indptr, indices, r), r = |x_j - x_i| (minimum
+    image); rows keep the candidates' (ascending) order. The squared distance of each candidate is
+    computed once, in the counting pass, and kept for the filling one."""
     n, d = x.shape
     re2 = re * re
     r2c = np.empty(cand_idx.shape[0])
@@ -89,18 +95,15 @@ def _filter(x, re, cand_ptr, cand_idx, period):
                 cnt += 1
         counts[i + 1] = cnt
     indptr = np.cumsum(counts)
-    indices, rij, r = _empty_pairs(indptr, d)
+    indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
         pos = indptr[i]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             if r2c[k] < re2:
-                j = cand_idx[k]
-                indices[pos] = j
-                for a in range(d):
-                    rij[pos, a] = _image(x[j, a] - x[i, a], period[a])
+                indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
                 pos += 1
-    return indptr, indices, rij, r
+    return indptr, indices, r
 
 
 @nb.njit(cache=True, inline="always")
@@ -137,28 +140,23 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
                 cnt += 1
         counts[i + 1] = cnt
     indptr = np.cumsum(counts)
-    indices, rij, r = _empty_pairs(indptr, 2)
+    indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
         pos = indptr[i]
-        xi, yi = x[i, 0], x[i, 1]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             if r2c[k] < re2:
-                j = cand_idx[k]
-                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
-                indices[pos] = j
-                rij[pos, 0] = dx
-                rij[pos, 1] = dy
+                indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
                 pos += 1
-    return indptr, indices, rij, r
+    return indptr, indices, r
 
 
 @nb.njit(cache=True)
 def _pairs_up_to(n, size):
-    """Uninitialised 2D pair arrays (indptr with indptr[0] = 0, indices, rij, r) for n rows and up to size pairs."""
+    """Uninitialised pair arrays (indptr with indptr[0] = 0, indices, r) for n rows and up to size pairs."""
     indptr = np.empty(n + 1, dtype=np.int64)
     indptr[0] = 0
-    return indptr, np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+    return indptr, np.empty(size, dtype=np.int64), np.empty(size)
 
 
 @nb.njit(cache=True)
@@ -172,7 +170,7 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     n = x.shape[0]
     re2 = re * re
     px, py = period[0], period[1]
-    indptr, indices, rij, r = _pairs_up_to(n, cand_idx.shape[0])
+    indptr, indices, r = _pairs_up_to(n, cand_idx.shape[0])
     pos = 0
     for i in range(n):
         xi, yi = x[i, 0], x[i, 1]
@@ -182,40 +180,56 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
             r2 = dx * dx + dy * dy
             if r2 < re2:
                 indices[pos] = j
-                rij[pos, 0] = dx
-                rij[pos, 1] = dy
                 r[pos] = r2
                 pos += 1
         indptr[i + 1] = pos
     for k in range(pos):  # a loop of its own, which the compiler vectorises
         r[k] = np.sqrt(r[k])
-    return indptr, indices[:pos], rij[:pos], r[:pos]
-
-
-@nb.njit(cache=True, inline="always")
-def _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r):
-    """Copy the pairs of row i closer than re to the output from position p on; returns the next position."""
-    for k in range(indptr[i], indptr[i + 1]):
-        rk = r[k]
-        if rk < re:
-            out_idx[p] = indices[k]
-            out_rij[p, 0] = rij[k, 0]
-            out_rij[p, 1] = rij[k, 1]
-            out_r[p] = rk
-            p += 1
-    return p
+    return indptr, indices[:pos], r[:pos]
 
 
 @nb.njit(cache=True)
-def _subset_2d_serial(indptr, indices, rij, r, re):
-    """:func:`_subset_2d` on one thread, one pass as :func:`_filter_2d_serial`."""
+def _subset_serial(indptr, indices, r, re):
+    """:func:`_subset` on one thread, one pass as :func:`_filter_2d_serial`."""
     n = indptr.shape[0] - 1
-    out_ptr, out_idx, out_rij, out_r = _pairs_up_to(n, indices.shape[0])
+    out_ptr, out_idx, out_r = _pairs_up_to(n, indices.shape[0])
     p = 0
     for i in range(n):
-        p = _copy_row_2d(indptr, indices, rij, r, re, i, p, out_idx, out_rij, out_r)
+        for k in range(indptr[i], indptr[i + 1]):
+            rk = r[k]
+            if rk < re:
+                out_idx[p] = indices[k]
+                out_r[p] = rk
+                p += 1
         out_ptr[i + 1] = p
-    return out_ptr, out_idx[:p], out_rij[:p], out_r[:p]
+    return out_ptr, out_idx[:p], out_r[:p]
+
+
+@nb.njit(cache=True)
+def _cut_two(indptr, indices, r, re1, re2):
+    """The pairs closer than re1 and those closer than re2 < re1 of a pair list, in one pass on one
+    thread: 0.81 of the time of two cuts in a row (the flagship's 3.1 and 2.1 l0 out of 4.1, medians
+    of 9 rounds)."""
+    n = indptr.shape[0] - 1
+    ptr1, idx1, r1 = _pairs_up_to(n, indices.shape[0])
+    ptr2, idx2, r2 = _pairs_up_to(n, indices.shape[0])
+    p = 0
+    q = 0
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            rk = r[k]
+            if rk < re1:
+                j = indices[k]
+                idx1[p] = j
+                r1[p] = rk
+                p += 1
+                if rk < re2:
+                    idx2[q] = j
+                    r2[q] = rk
+                    q += 1
+        ptr1[i + 1] = p
+        ptr2[i + 1] = q
+    return (ptr1, idx1[:p], r1[:p]), (ptr2, idx2[:q], r2[:q])
 
 
 @nb.njit(cache=True, parallel=True)
@@ -233,41 +247,74 @@ def _cut_pointer(indptr, r, re):
 
 
 @nb.njit(cache=True, parallel=True)
-def _subset(indptr, indices, rij, r, re, out_ptr):
+def _subset(indptr, indices, r, re, out_ptr):
     """The pairs closer than re of a CSR pair list (a larger radius at the same positions), their
     row pointer out_ptr given (:func:`_cut_pointer`)."""
-    n, d = indptr.shape[0] - 1, rij.shape[1]
-    out_idx, out_rij, out_r = _empty_pairs(out_ptr, d)
+    n = indptr.shape[0] - 1
+    out_idx, out_r = _empty_pairs(out_ptr)
     for i in nb.prange(n):
         p = out_ptr[i]
         for k in range(indptr[i], indptr[i + 1]):
             if r[k] < re:
                 out_idx[p] = indices[k]
-                for a in range(d):
-                    out_rij[p, a] = rij[k, a]
                 out_r[p] = r[k]
                 p += 1
-    return out_ptr, out_idx, out_rij, out_r
+    return out_ptr, out_idx, out_r
 
 
 @nb.njit(cache=True, parallel=True)
-def _subset_2d(indptr, indices, rij, r, re, out_ptr):
-    """:func:`_subset` written out for two dimensions: with the counting pass, the same pairs in 0.66
-    of the time (3.1 l0 out of the flagship's 4.1 l0 pairs, one thread, medians of 41; a branch on
-    the dimension inside the general loop gave 0.8)."""
+def _cut_two_parallel(indptr, indices, r, re1, re2):
+    """:func:`_cut_two` over the rows in parallel: one counting pass for both radii, one filling pass."""
     n = indptr.shape[0] - 1
-    out_idx, out_rij, out_r = _empty_pairs(out_ptr, 2)
+    c1 = np.zeros(n + 1, dtype=np.int64)
+    c2 = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
-        _copy_row_2d(indptr, indices, rij, r, re, i, out_ptr[i], out_idx, out_rij, out_r)
-    return out_ptr, out_idx, out_rij, out_r
+        a = 0
+        b = 0
+        for k in range(indptr[i], indptr[i + 1]):
+            if r[k] < re1:
+                a += 1
+                if r[k] < re2:
+                    b += 1
+        c1[i + 1] = a
+        c2[i + 1] = b
+    ptr1, ptr2 = np.cumsum(c1), np.cumsum(c2)
+    idx1, r1 = _empty_pairs(ptr1)
+    idx2, r2 = _empty_pairs(ptr2)
+    for i in nb.prange(n):
+        p, q = ptr1[i], ptr2[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            rk = r[k]
+            if rk < re1:
+                j = indices[k]
+                idx1[p] = j
+                r1[p] = rk
+                p += 1
+                if rk < re2:
+                    idx2[q] = j
+                    r2[q] = rk
+                    q += 1
+    return (ptr1, idx1, r1), (ptr2, idx2, r2)
 
 
 def _cut(pairs, re):
-    """The pairs closer than re out of a CSR pair list (indptr, indices, rij, r) of a larger radius."""
-    if nb.get_num_threads() == 1 and pairs[2].shape[1] == 2:
-        return _subset_2d_serial(*pairs, re)
-    fill = _subset_2d if pairs[2].shape[1] == 2 else _subset
-    return fill(*pairs, re, _cut_pointer(pairs[0], pairs[3], re))
+    """The pairs closer than re out of a CSR pair list (indptr, indices, r) of a larger radius."""
+    if nb.get_num_threads() == 1:
+        return _subset_serial(*pairs, re)
+    return _subset(*pairs, re, _cut_pointer(pairs[0], pairs[2], re))
+
+
+@nb.njit(cache=True, parallel=True)
+def separations(indptr, indices, x, period):
+    """rij[k] = x_j - x_i (m, the minimum image along axes of period > 0) of every pair of a CSR pair list."""
+    n, d = x.shape
+    rij = np.empty((indices.shape[0], d))
+    for i in nb.prange(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            for a in range(d):
+                rij[k, a] = _image(x[j, a] - x[i, a], period[a])
+    return rij
 
 
 @nb.njit(cache=True, parallel=True)
@@ -544,11 +591,16 @@ class NeighbourSearch:
     def pairs(self, x: np.ndarray, re: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(indptr, indices, rij, r) of all pairs closer than re at positions x; rij = x_j - x_i (m).
         Each row's neighbours are in ascending order of their index."""
-        return self.pairs_many(x, [re])[0]
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        indptr, indices, r = self.pairs_many(x, [re])[0]
+        period, _ = _periods(self.period, self.origin, x.shape[1])
+        return indptr, indices, separations(indptr, indices, x, period), r
 
-    def pairs_many(self, x: np.ndarray, radii) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        """:meth:`pairs` for several radii (m) at once, in the order given: the candidates are filtered
-        once, for the largest."""
+    def pairs_many(self, x: np.ndarray, radii) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(indptr, indices, r) of the pairs of each radius (m) at positions x, in the order given (the
+        separations x_j - x_i are left to :func:`separations`): the candidates are filtered once, for
+        the largest radius, and the smaller ones are cut out of the smallest above them, two at a time
+        (:func:`_cut_two`)."""
         radii = [float(re) for re in radii]
         if not radii:
             return []
@@ -568,11 +620,19 @@ class NeighbourSearch:
         else:
             kernel = _filter
         out = {order[0]: kernel(x, order[0], *self._candidates(order[0], period), period)}
-        for bigger, re in zip(order, order[1:]):
-            out[re] = _cut(out[bigger], re)
+        rest = order[1:]
+        while rest:
+            bigger = out[min(out)]
+            if len(rest) >= 2:
+                two = _cut_two if nb.get_num_threads() == 1 else _cut_two_parallel
+                out[rest[0]], out[rest[1]] = two(*bigger, rest[0], rest[1])
+                rest = rest[2:]
+            else:
+                out[rest[0]] = _cut(bigger, rest[0])
+                rest = rest[1:]
         return [out[re] for re in radii]
 
     @staticmethod
-    def subset(pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], re: float):
-        """The pairs closer than re (m) out of (indptr, indices, rij, r) of a larger radius."""
+    def subset(pairs: tuple[np.ndarray, np.ndarray, np.ndarray], re: float):
+        """The pairs (indptr, indices, r) closer than re (m) out of (indptr, indices, r) of a larger radius."""
         return _cut(pairs, float(re))

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .neighbours import _image, _separation_2d
+
 
 @nb.njit(cache=True)
 def _row_blocks(kind, wall_rows, parts):
@@ -171,8 +173,23 @@ def over_r_squared(w, r, coef):
     return out
 
 
-def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows, r=None, coef=1.0):
-    """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i.
+@nb.njit(cache=True, inline="always")
+def separation(x, period, i, j, a):
+    """x_j - x_i along axis a (m), the minimum image along an axis of period[a] > 0: the ``rij[k, a]``
+    of the pair (i, j) to the bit (:class:`mpsph.Pairs`), formed from the positions the pairs were
+    found at, as the neighbour search does not store it."""
+    return _image(x[j, a] - x[i, a], period[a])
+
+
+# (dx, dy) = separation_2d(x, i, j, x_i, y_i, period_x, period_y): the 2D form of :func:`separation`,
+# x_i, y_i the row's position held in registers (the neighbour search's own, so the same numbers)
+separation_2d = _separation_2d
+
+
+def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, r=None, coef=1.0):
+    """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i
+    formed from the positions x (N, d) m the pairs were found at, minimum image along the axes of
+    period > 0 (``pairs.x``, ``pairs.period``).
 
     Rows of FLUID particles (and WALL ones with ``wall_rows``); base_i = phi_i or, with ``use_min``,
     the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
@@ -180,12 +197,13 @@ def pair_gradient(indptr, indices, rij, f, kind, phi, use_min, wall_rows, r=None
     With the distances ``r`` given, f holds weights w and the factor is coef w_k / r_k^2, formed in
     the loop (:func:`over_r_squared` without its pass over the pairs; the same numbers).
     """
-    kernel = {2: _gradient_2d, 3: _gradient_3d}.get(rij.shape[1], _gradient_nd)
-    if rij.shape[1] == 2 and phi.shape[1] == 2 and not use_min:
+    d = x.shape[1]
+    kernel = {2: _gradient_2d, 3: _gradient_3d}.get(d, _gradient_nd)
+    if d == 2 and phi.shape[1] == 2 and not use_min:
         kernel = _gradient_2d_vector
     weights = r is not None
-    return kernel(row_blocks(kind, wall_rows), indptr, indices, rij, f, r if weights else f, float(coef), weights, kind,
-                  phi, use_min, wall_rows)
+    return kernel(row_blocks(kind, wall_rows), indptr, indices, x, period, f, r if weights else f, float(coef),
+                  weights, kind, phi, use_min, wall_rows)
 
 
 @nb.njit(cache=True, inline="always")
@@ -202,14 +220,16 @@ def _factor(f, r, coef, weights, k):
 # pairs (one thread, medians of 21, a loaded machine). The results are the same to the bit: the same
 # products are added in the same order.
 @nb.njit(cache=True, parallel=True)
-def _gradient_2d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
+    px, py = period[0], period[1]
     out = np.zeros((n, 2, m))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
                 continue
             lo, hi = indptr[i], indptr[i + 1]
+            xi, yi = x[i, 0], x[i, 1]
             for b in range(m):
                 base = phi[i, b]
                 if use_min:
@@ -224,26 +244,29 @@ def _gradient_2d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, u
                     fk = _factor(f, r, coef, weights, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
+                    dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
                     diff = phi[j, b] - base
-                    s0 += fk * rij[k, 0] * diff
-                    s1 += fk * rij[k, 1] * diff
+                    s0 += fk * dx * diff
+                    s1 += fk * dy * diff
                 out[i, 0, b] = s0
                 out[i, 1, b] = s1
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_2d_vector(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
     """:func:`_gradient_2d` for a 2D vector field (a velocity gradient) without ``use_min``: both
     components in one pass over the pairs, each pair's factor formed once, the same sums to the bit
     (the same products added in the same order)."""
     n = indptr.shape[0] - 1
+    px, py = period[0], period[1]
     out = np.zeros((n, 2, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
                 continue
             b0, b1 = phi[i, 0], phi[i, 1]
+            xi, yi = x[i, 0], x[i, 1]
             s00 = 0.0
             s10 = 0.0
             s01 = 0.0
@@ -253,12 +276,13 @@ def _gradient_2d_vector(blocks, indptr, indices, rij, f, r, coef, weights, kind,
                 fk = _factor(f, r, coef, weights, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
+                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
                 d0 = phi[j, 0] - b0
                 d1 = phi[j, 1] - b1
-                s00 += fk * rij[k, 0] * d0
-                s10 += fk * rij[k, 1] * d0
-                s01 += fk * rij[k, 0] * d1
-                s11 += fk * rij[k, 1] * d1
+                s00 += fk * dx * d0
+                s10 += fk * dy * d0
+                s01 += fk * dx * d1
+                s11 += fk * dy * d1
             out[i, 0, 0] = s00
             out[i, 1, 0] = s10
             out[i, 0, 1] = s01
@@ -267,7 +291,7 @@ def _gradient_2d_vector(blocks, indptr, indices, rij, f, r, coef, weights, kind,
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_3d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 3, m))
     for c in nb.prange(blocks.shape[0] - 1):
@@ -291,9 +315,9 @@ def _gradient_3d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, u
                     if kind[j] == 2 or fk == 0.0:
                         continue
                     diff = phi[j, b] - base
-                    s0 += fk * rij[k, 0] * diff
-                    s1 += fk * rij[k, 1] * diff
-                    s2 += fk * rij[k, 2] * diff
+                    s0 += fk * separation(x, period, i, j, 0) * diff
+                    s1 += fk * separation(x, period, i, j, 1) * diff
+                    s2 += fk * separation(x, period, i, j, 2) * diff
                 out[i, 0, b] = s0
                 out[i, 1, b] = s1
                 out[i, 2, b] = s2
@@ -301,8 +325,8 @@ def _gradient_3d(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, u
 
 
 @nb.njit(cache=True, parallel=True)
-def _gradient_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, use_min, wall_rows):
-    n, d, m = indptr.shape[0] - 1, rij.shape[1], phi.shape[1]
+def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
+    n, d, m = indptr.shape[0] - 1, x.shape[1], phi.shape[1]
     out = np.zeros((n, d, m))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -322,41 +346,45 @@ def _gradient_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, phi, u
                     continue
                 for a in range(d):
                     for b in range(m):
-                        out[i, a, b] += fk * rij[k, a] * (phi[j, b] - base[b])
+                        out[i, a, b] += fk * separation(x, period, i, j, a) * (phi[j, b] - base[b])
     return out
 
 
-def pair_divergence(indptr, indices, rij, f, kind, u, r=None, coef=1.0):
-    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (f, r and coef
-    as in :func:`pair_gradient`)."""
+def pair_divergence(indptr, indices, x, period, f, kind, u, r=None, coef=1.0):
+    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (x, period, f, r
+    and coef as in :func:`pair_gradient`)."""
     weights = r is not None
-    kernel = _divergence_2d if rij.shape[1] == 2 else _divergence_nd
-    return kernel(row_blocks(kind, True), indptr, indices, rij, f, r if weights else f, float(coef), weights, kind, u)
+    kernel = _divergence_2d if x.shape[1] == 2 else _divergence_nd
+    return kernel(row_blocks(kind, True), indptr, indices, x, period, f, r if weights else f, float(coef), weights,
+                  kind, u)
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_2d(blocks, indptr, indices, rij, f, r, coef, weights, kind, u):
+def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, u):
     """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
     n = indptr.shape[0] - 1
+    px, py = period[0], period[1]
     out = np.zeros(n)
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] == 2:
                 continue
             ux, uy = u[i, 0], u[i, 1]
+            xi, yi = x[i, 0], x[i, 1]
             s = 0.0
             for k in range(indptr[i], indptr[i + 1]):
                 j = indices[k]
                 if kind[j] == 2:
                     continue
-                s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * rij[k, 0] + (u[j, 1] - uy) * rij[k, 1])
+                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+                s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * dx + (u[j, 1] - uy) * dy)
             out[i] = s
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _divergence_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, u):
-    n, d = indptr.shape[0] - 1, rij.shape[1]
+def _divergence_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, u):
+    n, d = indptr.shape[0] - 1, x.shape[1]
     out = np.zeros(n)
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -369,7 +397,7 @@ def _divergence_nd(blocks, indptr, indices, rij, f, r, coef, weights, kind, u):
                     continue
                 dot = 0.0
                 for a in range(d):
-                    dot += (u[j, a] - u[i, a]) * rij[k, a]
+                    dot += (u[j, a] - u[i, a]) * separation(x, period, i, j, a)
                 s += _factor(f, r, coef, weights, k) * dot
             out[i] = s
     return out

@@ -93,29 +93,35 @@ class Pairs:
 
     For particle i the neighbours are ``indices[indptr[i]:indptr[i+1]]`` (j != i, all kinds,
     |x_j - x_i| < re). Per pair k = (i, j): ``rij[k] = x_j - x_i`` (m; the MPS convention of
-    Koshizuka & Oka, SPH operators use -rij), ``r[k] = |rij|`` (m), ``w[k] = w(r, re)`` and
-    ``dw[k] = dw/dr`` (kernel units / m; ``w`` and ``dw`` may be given as functions returning them,
-    called on first access). ``kind`` is the particle kind array, so an operator can
-    skip dummy neighbours. Computed once per step and radius and shared by every operator;
-    ``cache`` holds what an operator set derives from these pairs alone (an SPH density), so it is
-    computed once per position update too.
+    Koshizuka & Oka, SPH operators use -rij; the minimum image along periodic axes), ``r[k] = |rij|``
+    (m), ``w[k] = w(r, re)`` and ``dw[k] = dw/dr`` (kernel units / m); ``rij``, ``w`` and ``dw`` may be
+    given as functions returning them, called on first access. ``x`` (N, d) m are the positions the
+    pairs were formed at and ``period`` (d,) m the periods of the axes (0: open), from which the
+    kernels of :mod:`mpsph.pairwise` form each x_j - x_i as they go (:func:`separation`), the same
+    numbers as ``rij``, which the neighbour search does not store: a pair list is then 16 bytes a pair
+    instead of 32. ``kind`` is the particle kind array, so an operator can skip dummy neighbours.
+    Computed once per step and radius and shared by every operator; ``cache`` holds what an operator
+    set derives from these pairs alone (an SPH density), so it is computed once per position update too.
     """
 
     re: float
     indptr: np.ndarray
     indices: np.ndarray
-    rij: np.ndarray
+    rij: np.ndarray = _Deferred()  # type: ignore[assignment]
     r: np.ndarray
     w: np.ndarray = _Deferred()  # type: ignore[assignment]
     dw: np.ndarray = _Deferred()  # type: ignore[assignment]
     kind: np.ndarray
+    x: np.ndarray
+    period: np.ndarray
     cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def with_kind(self, kind: np.ndarray) -> "Pairs":
-        """The same pairs seen with another kind array (a wall treatment): the arrays, the deferred w
-        and dw and the cache are shared (what the cache holds is computed from the pairs alone)."""
-        return Pairs(self.re, self.indptr, self.indices, self.rij, self.r, self.__dict__["_w"],
-                     self.__dict__["_dw"], kind, self.cache)
+        """The same pairs seen with another kind array (a wall treatment): the arrays, the deferred rij,
+        w and dw and the cache are shared (what the cache holds is computed from the pairs alone)."""
+        d = self.__dict__
+        return Pairs(self.re, self.indptr, self.indices, d["_rij"], self.r, d["_w"], d["_dw"], kind, self.x,
+                     self.period, self.cache)
 
     def cached(self, key: str, compute):
         """``cache[key]``, computed by ``compute()`` on first use: what an operator set derives from these

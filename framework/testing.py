@@ -185,8 +185,9 @@ def make_pairs(x: np.ndarray, re: float, kernel: Kernel, kind: np.ndarray | None
     """The pairs of radius re (m) at positions x with the kernel's weights, as the time loop builds them."""
     d = x.shape[1]
     kind = np.full(len(x), FLUID, np.int8) if kind is None else np.asarray(kind, np.int8)
-    indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(np.ascontiguousarray(x, float), re)
-    return Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind)
+    x = np.array(x, dtype=np.float64, order="C")
+    indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
+    return Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind, x, np.zeros(d))
 
 
 def _clear_of_the_support(x: np.ndarray, re: float) -> bool:

@@ -32,7 +32,7 @@ PATCH_SIDES = {2: range(2, 9), 3: range(2, 5)}
 def viscous_jacobian(operators: OperatorSet, pairs: Pairs) -> np.ndarray:
     """The dense matrix J (1/m^2) of u -> viscous_acceleration(pairs, u, mu = 1, rho = 1) on the FLUID
     particles of ``pairs`` (the others held at u = 0), ordered (particle, component): per unit nu."""
-    d = pairs.rij.shape[1]
+    d = pairs.x.shape[1]
     fluid = np.flatnonzero(pairs.kind == FLUID)
     n = pairs.n_particles
     mu = np.ones(n)
@@ -53,7 +53,7 @@ def patch_pairs(operators: OperatorSet, side: int, re: float) -> Pairs:
     x = lattice(np.zeros(d), np.full(d, side * l0), l0)
     indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
     return Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d),
-                 np.zeros(len(x), np.int8))
+                 np.zeros(len(x), np.int8), x, np.zeros(d))
 
 
 def free_patch_limit(operators: OperatorSet, re: float, sides=None) -> tuple[float, int]:

@@ -64,8 +64,8 @@ import mpsph
 from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
-                            skip_dummy, viscosity_coefficients, viscous_pairwise)
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums, separation,
+                            separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.viscous_limits import free_patch_limit
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
@@ -74,9 +74,10 @@ DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
 # ----------------------------------------------------------------------------- numba kernels
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
-    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m), inv_n2 = 1/n^2."""
-    n, d = indptr.shape[0] - 1, rij.shape[1]
+def _symmetric_divergence(blocks, indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies):
+    """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows, t (N, d, m) -> (N, m), inv_n2 = 1/n^2;
+    r_ij formed from the positions x (mpsph.pairwise.separation)."""
+    n, d = indptr.shape[0] - 1, x.shape[1]
     m = t.shape[2]
     out = np.zeros((n, m))
     for c in nb.prange(blocks.shape[0] - 1):
@@ -91,7 +92,7 @@ def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, 
                 aj = inv_n2[j]
                 f = -dw[k] / r[k]
                 for a in range(d):
-                    g = f * rij[k, a]
+                    g = f * separation(x, period, i, j, a)
                     for b in range(m):
                         out[i, b] += (t[i, a, b] * ai + t[j, a, b] * aj) * g
             for b in range(m):
@@ -100,10 +101,11 @@ def _symmetric_divergence(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, 
 
 
 @nb.njit(cache=True, parallel=True)
-def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
+def _symmetric_divergence_22(blocks, indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies):
     """:func:`_symmetric_divergence` for d = m = 2 with the row's sums in scalars (the same additions
     in the same order, so the same result; 0.5 of the time on the flagship's pairs)."""
     n = indptr.shape[0] - 1
+    px, py = period[0], period[1]
     out = np.zeros((n, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -111,6 +113,7 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, inv_n2, 
                 continue
             ai = inv_n2[i]
             t00, t01, t10, t11 = t[i, 0, 0] * ai, t[i, 0, 1] * ai, t[i, 1, 0] * ai, t[i, 1, 1] * ai
+            xi, yi = x[i, 0], x[i, 1]
             s0 = 0.0
             s1 = 0.0
             for k in range(indptr[i], indptr[i + 1]):
@@ -119,10 +122,11 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, inv_n2, 
                     continue
                 aj = inv_n2[j]
                 f = -dw[k] / r[k]
-                g = f * rij[k, 0]
+                dx, dy = separation_2d(x, i, j, xi, yi, px, py)
+                g = f * dx
                 s0 += (t00 + t[j, 0, 0] * aj) * g
                 s1 += (t01 + t[j, 0, 1] * aj) * g
-                g = f * rij[k, 1]
+                g = f * dy
                 s0 += (t10 + t[j, 1, 0] * aj) * g
                 s1 += (t11 + t[j, 1, 1] * aj) * g
             out[i, 0] = s0 * coef
@@ -130,11 +134,11 @@ def _symmetric_divergence_22(blocks, indptr, indices, rij, r, dw, kind, inv_n2, 
     return out
 
 
-def _divergence_of_tensor(indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies):
+def _divergence_of_tensor(indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies):
     """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies), given
     1/n^2 per particle (the same numbers as 1/(n_j n_j) formed per pair, without its division there)."""
-    kernel = _symmetric_divergence_22 if rij.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
-    return kernel(row_blocks(kind), indptr, indices, rij, r, dw, kind, inv_n2, t, coef, with_dummies)
+    kernel = _symmetric_divergence_22 if x.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
+    return kernel(row_blocks(kind), indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies)
 
 
 @nb.njit(cache=True)
@@ -241,12 +245,12 @@ class SPHOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind, field,
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_factor(pairs), pairs.kind, field,
                             False, True)
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_factor(pairs), pairs.kind,
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_factor(pairs), pairs.kind,
                                np.ascontiguousarray(u, dtype=np.float64))
 
     def laplacian_coefficients(self, pairs):
@@ -262,7 +266,7 @@ class SPHOperators(mpsph.OperatorSet):
     def pressure_gradient(self, pairs, p, rho):
         """(1/rho grad p)_i, symmetric form, FLUID rows; dummies take part with the pressure they are given."""
         t = np.ascontiguousarray(np.asarray(p, dtype=np.float64)[:, None, None] * np.eye(self.dim)[None])
-        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.dw, pairs.kind,
                                      self._inverse_square_density(pairs), t,
                                      self.reference_density(pairs.re) / rho, True)
 
@@ -275,7 +279,7 @@ class SPHOperators(mpsph.OperatorSet):
         return np.ascontiguousarray(mu[:, None, None] * (grad + gt if transpose else gt))
 
     def _divergence_of(self, pairs, tau, rho):
-        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.dw, pairs.kind,
+        return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.dw, pairs.kind,
                                      self._inverse_square_density(pairs), tau,
                                      self.reference_density(pairs.re) / rho, False)
 

@@ -189,12 +189,12 @@ class MPSOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind, field, False, False,
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.w, pairs.kind, field, False, False,
                             r=pairs.r, coef=self._gradient_coef(pairs.re))
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind,
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.w, pairs.kind,
                                np.ascontiguousarray(u, dtype=np.float64), r=pairs.r, coef=self._gradient_coef(pairs.re))
 
     def laplacian(self, pairs, phi):
@@ -213,7 +213,7 @@ class MPSOperators(mpsph.OperatorSet):
             return _gradient_corrected(pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.kind,
                                        np.asarray(p, dtype=np.float64), self.dim / n0, use_min, rho)
         field = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
-        return pair_gradient(pairs.indptr, pairs.indices, pairs.rij, pairs.w, pairs.kind, field, use_min, False,
+        return pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.w, pairs.kind, field, use_min, False,
                              r=pairs.r, coef=(1.0 / rho) * self.dim / n0)[:, :, 0]
 
     def viscous_acceleration(self, pairs, u, mu, rho):

@@ -89,8 +89,8 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums,
-                            skip_dummy, viscosity_coefficients, viscous_pairwise)
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums, separation,
+                            separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 from mpsph.viscous_limits import free_patch_limit, viscous_jacobian
 
@@ -109,9 +109,10 @@ def _mps_weight(r, re):
 
 
 @nb.njit(cache=True, parallel=True)
-def _stress_divergence(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
-    """coef * sum_j (tau_i + tau_j) . grad_i W_ij / (self_w + sum_j W_ij) on FLUID rows (eq. 8)."""
-    n, d = indptr.shape[0] - 1, rij.shape[1]
+def _stress_divergence(blocks, indptr, indices, x, period, r, w, dw, kind, tau, self_w, coef):
+    """coef * sum_j (tau_i + tau_j) . grad_i W_ij / (self_w + sum_j W_ij) on FLUID rows (eq. 8); r_ij
+    formed from the positions x (mpsph.pairwise.separation)."""
+    n, d = indptr.shape[0] - 1, x.shape[1]
     out = np.zeros((n, d))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -126,7 +127,7 @@ def _stress_divergence(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w
                     continue
                 f = -dw[k] / r[k]  # grad_i W_ij = f * r_ij, r_ij = x_j - x_i
                 for a in range(d):
-                    g = f * rij[k, a]
+                    g = f * separation(x, period, i, j, a)
                     for b in range(d):
                         acc[b] += (tau[i, a, b] + tau[j, a, b]) * g
             if den > 0.0:
@@ -136,17 +137,19 @@ def _stress_divergence(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w
 
 
 @nb.njit(cache=True, parallel=True)
-def _stress_divergence_2d(blocks, indptr, indices, rij, r, w, dw, kind, tau, self_w, coef):
+def _stress_divergence_2d(blocks, indptr, indices, x, period, r, w, dw, kind, tau, self_w, coef):
     """:func:`_stress_divergence` written out for two dimensions, the sums in scalars: the same sums to
     the bit (the same products added in the same order), 0.176 -> 0.078 us per particle-step on the
     flagship at t = 0.3 s (cProfile, one thread; the general loop allocated its accumulator in every row)."""
     n = indptr.shape[0] - 1
+    px, py = period[0], period[1]
     out = np.zeros((n, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] != 0:
                 continue
             t00, t01, t10, t11 = tau[i, 0, 0], tau[i, 0, 1], tau[i, 1, 0], tau[i, 1, 1]
+            xi, yi = x[i, 0], x[i, 1]
             den = self_w
             s0 = 0.0
             s1 = 0.0
@@ -156,10 +159,11 @@ def _stress_divergence_2d(blocks, indptr, indices, rij, r, w, dw, kind, tau, sel
                 if kind[j] == 2 or r[k] == 0.0:
                     continue
                 f = -dw[k] / r[k]
-                g0 = f * rij[k, 0]
+                dx, dy = separation_2d(x, i, j, xi, yi, px, py)
+                g0 = f * dx
                 s0 += (t00 + tau[j, 0, 0]) * g0
                 s1 += (t01 + tau[j, 0, 1]) * g0
-                g1 = f * rij[k, 1]
+                g1 = f * dy
                 s0 += (t10 + tau[j, 1, 0]) * g1
                 s1 += (t11 + tau[j, 1, 1]) * g1
             if den > 0.0:
@@ -255,12 +259,12 @@ class XiangChenOperators(mpsph.OperatorSet):
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind, field,
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_weight(pairs), pairs.kind, field,
                             False, True, r=pairs.r, coef=self._gradient_coef(pairs.re))
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind,
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_weight(pairs), pairs.kind,
                                np.ascontiguousarray(u, dtype=np.float64), r=pairs.r, coef=self._gradient_coef(pairs.re))
 
     def laplacian(self, pairs, phi):
@@ -275,7 +279,7 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def pressure_gradient(self, pairs, p, rho):
         p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.rij, self._pair_weight(pairs), pairs.kind, p,
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_weight(pairs), pairs.kind, p,
                             self.params.gradient_correction == "minimum", False, r=pairs.r,
                             coef=self._gradient_coef(pairs.re) / rho)
         return out[:, :, 0]
@@ -296,8 +300,8 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
-        kernel = _stress_divergence_2d if pairs.rij.shape[1] == 2 else _stress_divergence
-        return kernel(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.rij, pairs.r, pairs.w, pairs.dw,
+        kernel = _stress_divergence_2d if pairs.x.shape[1] == 2 else _stress_divergence
+        return kernel(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.w, pairs.dw,
                       pairs.kind, tau, self_w, 1.0 / rho)
 
     def viscous_acceleration(self, pairs, u, mu, rho):

@@ -254,7 +254,7 @@ def test_sheared_lattice_factors():
             indptr, indices, rij, r = NeighbourSearch(re_l0 * l0, 0.0).pairs(x, re_l0 * l0)
             kind = np.zeros(len(x), dtype=np.int8)
             pairs = Pairs(re_l0 * l0, indptr, indices, rij, r, kernel.weight(r, re_l0 * l0, 2),
-                          kernel.derivative(r, re_l0 * l0, 2), kind)
+                          kernel.derivative(r, re_l0 * l0, 2), kind, x, np.zeros(2))
             u = np.stack([x[:, 1], np.zeros(len(x))], axis=1)
             grads.append(shear_rate_magnitude(ops.gradient(pairs, u))[centre])
             # flux of u_x = y across the row gap above the centre: (2d/(lambda n0)) sum w dy^2 / 2 per column

@@ -37,7 +37,8 @@ def make_pairs(x, re=RE, kind=None) -> mpsph.Pairs:
     d = x.shape[1]
     kind = np.zeros(len(x), np.int8) if kind is None else np.asarray(kind, np.int8)
     indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
-    return mpsph.Pairs(re, indptr, indices, rij, r, KERNEL.weight(r, re, d), KERNEL.derivative(r, re, d), kind)
+    return mpsph.Pairs(re, indptr, indices, rij, r, KERNEL.weight(r, re, d), KERNEL.derivative(r, re, d), kind,
+                       x, np.zeros(d))
 
 
 def square(side: int, dim: int = 2) -> np.ndarray:
@@ -100,7 +101,7 @@ def test_stress_form_cannot_see_the_row_alternating_mode_and_the_split_form_damp
     period = np.full(2, side * L0)
     indptr, indices, rij, r = NeighbourSearch(RE, 0.0, period, np.zeros(2)).pairs(x, RE)
     pairs = mpsph.Pairs(RE, indptr, indices, rij, r, KERNEL.weight(r, RE, 2), KERNEL.derivative(r, RE, 2),
-                        np.zeros(len(x), np.int8))
+                        np.zeros(len(x), np.int8), x, period)
     row = np.rint((x[:, 1] - 0.5 * L0) / L0).astype(int)
     u = np.c_[(-1.0) ** row, np.zeros(len(x))]
     mu = np.ones(len(x))
@@ -243,7 +244,7 @@ def test_explicit_viscous_limit_is_stable_below_and_unstable_above(form):
     x = square(side) + 0.5 * L0
     indptr, indices, rij, r = NeighbourSearch(RE, 0.0, np.full(2, side * L0), np.zeros(2)).pairs(x, RE)
     pairs = mpsph.Pairs(RE, indptr, indices, rij, r, KERNEL.weight(r, RE, 2), KERNEL.derivative(r, RE, 2),
-                        np.zeros(len(x), np.int8))
+                        np.zeros(len(x), np.int8), x, np.full(2, side * L0))
     n = len(x)
     ops = operators(viscous_form=form)
     J = np.zeros((2 * n, 2 * n))
@@ -274,5 +275,5 @@ def test_the_2d_symmetric_divergence_is_the_general_one(seed):
     one = np.array([0, len(x)])  # the rows as one block
     for with_dummies in (False, True):
         np.testing.assert_array_equal(
-            _symmetric_divergence_22(one, indptr, indices, rij, r, dw, kind, inv_n2, t, 0.7, with_dummies),
-            _symmetric_divergence(one, indptr, indices, rij, r, dw, kind, inv_n2, t, 0.7, with_dummies))
+            _symmetric_divergence_22(one, indptr, indices, x, np.zeros(2), r, dw, kind, inv_n2, t, 0.7, with_dummies),
+            _symmetric_divergence(one, indptr, indices, x, np.zeros(2), r, dw, kind, inv_n2, t, 0.7, with_dummies))

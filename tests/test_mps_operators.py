@@ -47,7 +47,8 @@ def make_pairs(x: np.ndarray, re: float, kind=None) -> mpsph.Pairs:
     kind = np.zeros(len(x), np.int8) if kind is None else np.asarray(kind, np.int8)
     indptr, indices, rij, r = NeighbourSearch(re, 0.0).pairs(x, re)
     d = x.shape[1]
-    return mpsph.Pairs(re, indptr, indices, rij, r, KERNEL.weight(r, re, d), KERNEL.derivative(r, re, d), kind)
+    return mpsph.Pairs(re, indptr, indices, rij, r, KERNEL.weight(r, re, d), KERNEL.derivative(r, re, d), kind,
+                       x, np.zeros(d))
 
 
 def lattice_box(l0: float, re: float, dim: int, interior: int, offset=0.0):

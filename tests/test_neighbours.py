@@ -211,10 +211,11 @@ def test_a_period_shorter_than_three_cutoffs_is_refused():
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans())
 def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
-    """neighbours._filter_2d and _subset_2d (the 2D loops written out), and their one-pass serial forms,
-    return the general ones' pairs exactly, with and without periodic axes."""
-    from mpsph.neighbours import (_cut_pointer, _filter, _filter_2d, _filter_2d_serial, _subset, _subset_2d,
-                                  _subset_2d_serial, build_candidates)
+    """neighbours._filter_2d (the 2D loop written out) and its one-pass serial form return the general
+    filter's pairs exactly, and the serial cuts (one radius, and two in one pass) the parallel cut's,
+    with and without periodic axes."""
+    from mpsph.neighbours import (_cut_pointer, _cut_two, _cut_two_parallel, _filter, _filter_2d, _filter_2d_serial,
+                                  _subset, _subset_serial, build_candidates)
     rng = np.random.default_rng(seed)
     x = rng.uniform(0.0, 1.0, (400, 2))
     period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
@@ -223,10 +224,32 @@ def test_the_2d_filters_are_the_general_ones_to_the_bit(seed, px, py):
     for fast in (_filter_2d(x, 0.1, *cand, period), _filter_2d_serial(x, 0.1, *cand, period)):
         for a, b in zip(big, fast):
             assert a.dtype == b.dtype and np.array_equal(a, b)
-    ptr = _cut_pointer(big[0], big[3], 0.07)
-    for fast in (_subset_2d(*big, 0.07, ptr), _subset_2d_serial(*big, 0.07)):
-        for a, b in zip(_subset(*big, 0.07, ptr), fast):
+    cut7, cut4 = (_subset(*big, re, _cut_pointer(big[0], big[2], re)) for re in (0.07, 0.04))
+    pairs = [(_subset_serial(*big, 0.07), cut7), *zip(_cut_two(*big, 0.07, 0.04), (cut7, cut4)),
+             *zip(_cut_two_parallel(*big, 0.07, 0.04), (cut7, cut4))]
+    for fast, want in pairs:
+        for a, b in zip(want, fast):
             assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans(), dim=st.sampled_from([2, 3]))
+def test_separations_are_the_minimum_image_of_each_pair(seed, px, py, dim):
+    """separations() (what mpsph.pairwise.separation forms in the kernels) gives x_j - x_i wrapped into
+    [-period/2, period/2) along periodic axes, its length the pair's r, to the last bit."""
+    from mpsph.neighbours import separations
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.0, 1.0, (300, dim))
+    period = np.zeros(dim)
+    period[:2] = [1.0 if px else 0.0, 1.0 if py else 0.0]
+    indptr, indices, rij, r = NeighbourSearch(0.2, 0.02, period, np.zeros(dim)).pairs(x, 0.2)
+    rows = np.repeat(np.arange(len(x)), np.diff(indptr))
+    want = x[indices] - x[rows]
+    wrap = period > 0
+    want[:, wrap] -= period[wrap] * np.floor(want[:, wrap] / period[wrap] + 0.5)
+    np.testing.assert_array_equal(rij, want)
+    np.testing.assert_array_equal(separations(indptr, indices, x, period), want)
+    np.testing.assert_array_equal(r, np.sqrt(np.sum(want * want, axis=1)))
 
 
 @settings(max_examples=20, deadline=None)

@@ -9,15 +9,19 @@ from mpsph import pairwise
 from mpsph.neighbours import NeighbourSearch
 
 
-def cloud(seed: int):
-    """Pairs of a random 2D cloud within 0.15 (CSR, rij, r), kinds 0/1/2, a pair factor with some zeros."""
+def cloud(seed: int, period=(0.0, 0.0)):
+    """Pairs of a random 2D cloud within 0.15 (CSR, rij, r) in the unit box, periodic along the axes of
+    period 1, kinds 0/1/2, a pair factor with some zeros."""
     rng = np.random.default_rng(seed)
     x = rng.uniform(0.0, 1.0, (300, 2))
-    indptr, indices, rij, r = NeighbourSearch(0.15, 0.0).pairs(x, 0.15)
+    indptr, indices, rij, r = NeighbourSearch(0.15, 0.0, np.asarray(period, float), np.zeros(2)).pairs(x, 0.15)
     kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
     f = rng.uniform(0.5, 2.0, r.size) / r**2
     f[rng.random(r.size) < 0.05] = 0.0
     return rng, x, indptr, indices, rij, r, kind, f
+
+
+NO_PERIOD = np.zeros(2)
 
 
 @settings(max_examples=15, deadline=None)
@@ -28,7 +32,7 @@ def test_the_2d_pair_loops_are_the_general_ones(seed, use_min, wall_rows):
     u = rng.normal(size=(len(x), 2))
     one = np.array([0, len(x)])  # the rows as one block
     for weights in (False, True):  # a factor per pair, or weights whose factor 1.7 w/r^2 the loop forms
-        args = (indptr, indices, rij, f, r, 1.7, weights, kind)
+        args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, weights, kind)
         np.testing.assert_array_equal(pairwise._gradient_2d(one, *args, phi, use_min, wall_rows),
                                       pairwise._gradient_nd(one, *args, phi, use_min, wall_rows))
         np.testing.assert_array_equal(pairwise._divergence_2d(one, *args, u), pairwise._divergence_nd(one, *args, u))
@@ -54,7 +58,7 @@ def test_row_blocks_share_the_rows_evenly_and_leave_the_sums_alone(seed, parts, 
     assert share.sum() == active.sum() and share.max() <= np.ceil(active.sum() / parts) + 1
     one = np.array([0, len(x)])
     u = rng.normal(size=(len(x), 2))
-    args = (indptr, indices, rij, f, r, 1.7, True, kind)
+    args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, True, kind)
     np.testing.assert_array_equal(pairwise._gradient_2d_vector(blocks, *args, u, False, wall_rows),
                                   pairwise._gradient_2d_vector(one, *args, u, False, wall_rows))
     np.testing.assert_array_equal(pairwise._divergence_2d(blocks, *args, u), pairwise._divergence_2d(one, *args, u))
@@ -83,14 +87,44 @@ def test_weights_with_distances_give_the_factor_over_r_squared(seed, use_min, co
     r[rng.random(r.size) < 0.02] = 0.0
     f = pairwise.over_r_squared(w, r, coef)
     u = rng.normal(size=(len(x), 2))
-    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, rij, w, kind, u, use_min, True, r=r, coef=coef),
-                                  pairwise.pair_gradient(indptr, indices, rij, f, kind, u, use_min, True))
-    np.testing.assert_array_equal(pairwise.pair_divergence(indptr, indices, rij, w, kind, u, r=r, coef=coef),
-                                  pairwise.pair_divergence(indptr, indices, rij, f, kind, u))
-    rij3 = np.concatenate([rij, rng.normal(size=(rij.shape[0], 1))], axis=1)
+    p2 = NO_PERIOD
+    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, x, p2, w, kind, u, use_min, True, r=r, coef=coef),
+                                  pairwise.pair_gradient(indptr, indices, x, p2, f, kind, u, use_min, True))
+    np.testing.assert_array_equal(pairwise.pair_divergence(indptr, indices, x, p2, w, kind, u, r=r, coef=coef),
+                                  pairwise.pair_divergence(indptr, indices, x, p2, f, kind, u))
+    x3 = np.concatenate([x, rng.normal(size=(len(x), 1))], axis=1)  # the same pairs, lifted out of the plane
     u3 = rng.normal(size=(len(x), 3))
-    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, rij3, w, kind, u3, use_min, False, r=r, coef=coef),
-                                  pairwise.pair_gradient(indptr, indices, rij3, f, kind, u3, use_min, False))
+    p3 = np.zeros(3)
+    np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, x3, p3, w, kind, u3, use_min, False, r=r, coef=coef),
+                                  pairwise.pair_gradient(indptr, indices, x3, p3, f, kind, u3, use_min, False))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans(), use_min=st.booleans())
+def test_the_pair_loops_are_their_sums_over_the_separations(seed, px, py, use_min):
+    """pair_gradient and pair_divergence, which form r_ij = x_j - x_i from the positions (minimum image
+    along periodic axes), against the sums written with NumPy over the neighbour search's rij: the same
+    numbers to rounding (the order of the additions differs), across the periodic seams too."""
+    period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
+    rng, x, indptr, indices, rij, r, kind, f = cloud(seed, period)
+    phi = rng.normal(size=(len(x), 1))
+    u = rng.normal(size=(len(x), 2))
+    rows = np.repeat(np.arange(len(x)), np.diff(indptr))
+    live = (kind[indices] != 2) & (f != 0.0)
+    base = phi[:, 0].copy()
+    if use_min:
+        np.minimum.at(base, rows[kind[indices] != 2], phi[indices[kind[indices] != 2], 0])
+    grad = np.zeros((len(x), 2))
+    np.add.at(grad, rows[live], (f * (phi[indices, 0] - base[rows]))[live, None] * rij[live])
+    grad[(kind == 2) | (kind == 1)] = 0.0
+    got = pairwise.pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, False)[:, :, 0]
+    np.testing.assert_allclose(got, grad, rtol=1e-12, atol=1e-12 * np.abs(grad).max())
+    div = np.zeros(len(x))
+    keep = kind[indices] != 2
+    np.add.at(div, rows[keep], (f * np.sum((u[indices] - u[rows]) * rij, axis=1))[keep])
+    div[kind == 2] = 0.0
+    got = pairwise.pair_divergence(indptr, indices, x, period, f, kind, u)
+    np.testing.assert_allclose(got, div, rtol=1e-12, atol=1e-12 * np.abs(div).max())
 
 
 @settings(max_examples=10, deadline=None)

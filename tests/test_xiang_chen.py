@@ -34,10 +34,13 @@ def operators(l0: float, dim: int, kernel=KERNEL, **params) -> XiangChenOperator
     return ops
 
 
-def with_weights(x, re, indptr, indices, rij, r, kind, kernel=KERNEL) -> mpsph.Pairs:
+def with_weights(x, re, indptr, indices, rij, r, kind, kernel=KERNEL, period=None) -> mpsph.Pairs:
+    """Pairs of the given rij at x; ``period`` (m per axis, 0 for an open one) the one rij was formed with."""
     d = x.shape[1]
     kind = np.zeros(len(x), np.int8) if kind is None else np.asarray(kind, np.int8)
-    return mpsph.Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind)
+    return mpsph.Pairs(re, indptr, indices, rij, r, kernel.weight(r, re, d), kernel.derivative(r, re, d), kind,
+                       np.ascontiguousarray(x, dtype=float),
+                       np.zeros(d) if period is None else np.asarray(period, float))
 
 
 def make_pairs(x: np.ndarray, re: float, kind=None, kernel=KERNEL) -> mpsph.Pairs:
@@ -57,7 +60,8 @@ def periodic_pairs(x: np.ndarray, re: float, period, kind=None) -> mpsph.Pairs:
     np.fill_diagonal(close, False)
     i, j = np.nonzero(close)
     indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=n))]).astype(np.int64)
-    return with_weights(x, re, indptr, j.astype(np.int64), np.ascontiguousarray(rij[i, j]), r[i, j], kind)
+    return with_weights(x, re, indptr, j.astype(np.int64), np.ascontiguousarray(rij[i, j]), r[i, j], kind,
+                        period=np.where(fin, period, 0.0))
 
 
 def lattice_box(l0: float, depth: float, dim: int, interior: int, offset=0.0):
@@ -629,6 +633,6 @@ def test_the_2d_stress_divergence_is_the_general_one_to_the_bit():
     w, dw = kernel.weight(r, re, 2), kernel.derivative(r, re, 2)
     kind = rng.choice(np.array([FLUID, WALL, DUMMY], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
     tau = rng.normal(size=(len(x), 2, 2))
-    args = (indptr, indices, rij, r, w, dw, kind, tau, 0.7, 1.3)
+    args = (indptr, indices, x, np.zeros(2), r, w, dw, kind, tau, 0.7, 1.3)
     one = np.array([0, len(x)])  # the rows as one block
     np.testing.assert_array_equal(_stress_divergence_2d(one, *args), _stress_divergence(one, *args))
