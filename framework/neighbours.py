@@ -88,7 +88,7 @@ def _filter(x, re, cand_ptr, cand_idx, period):
             j = cand_idx[k]
             r2 = 0.0
             for a in range(d):
-                dx = _image(x[j, a] - x[i, a], period[a])
+                dx = separation(x, period, i, j, a)
                 r2 += dx * dx
             r2c[k] = r2
             if r2 < re2:
@@ -117,6 +117,37 @@ def _separation_2d(x, i, j, xi, yi, px, py):
     return dx, dy
 
 
+@nb.njit(cache=True, inline="always")
+def separation(x, period, i, j, a):
+    """x_j - x_i along axis a (m): the ``rij[k, a]`` of the pair (i, j) to the bit (:class:`mpsph.Pairs`),
+    formed from the positions the pairs were found at, as the neighbour search does not store it.
+    ``period`` is None without periodic axes (:func:`periods_or_none`: numba compiles the loop without
+    the image test) or the periods (m, 0 for an open axis), giving the minimum image."""
+    dx = x[j, a] - x[i, a]
+    if period is not None:
+        dx = _image(dx, period[a])
+    return dx
+
+
+@nb.njit(cache=True, inline="always")
+def separation_2d(x, period, i, j, xi, yi):
+    """(x_j - x_i, y_j - y_i) of :func:`separation` in 2D, (xi, yi) the row's position held in registers."""
+    dx, dy = x[j, 0] - xi, x[j, 1] - yi
+    if period is not None:
+        dx, dy = _image(dx, period[0]), _image(dy, period[1])
+    return dx, dy
+
+
+def periods_or_none(period):
+    """The ``period`` argument of the pair loops: None when no axis is periodic (``period`` None or all 0),
+    so they carry no image test (a divergence on the flagship's pairs took 1.19 of the time of one
+    reading stored separations with the test, 1.04 without it), else the periods as floats (m)."""
+    if period is None:
+        return None
+    period = np.ascontiguousarray(period, dtype=np.float64)
+    return period if np.any(period > 0.0) else None
+
+
 @nb.njit(cache=True, parallel=True)
 def _filter_2d(x, re, cand_ptr, cand_idx, period):
     """:func:`_filter` written out for two dimensions, the periodic images as loop-invariant branches:
@@ -125,7 +156,6 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
     call kept the general one from holding the sums in registers)."""
     n = x.shape[0]
     re2 = re * re
-    px, py = period[0], period[1]
     r2c = np.empty(cand_idx.shape[0])
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
@@ -133,7 +163,7 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
         cnt = 0
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             j = cand_idx[k]
-            dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+            dx, dy = separation_2d(x, period, i, j, xi, yi)
             r2 = dx * dx + dy * dy
             r2c[k] = r2
             if r2 < re2:
@@ -169,14 +199,13 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     at t = 0.3 s, medians of 7 rounds), the same values (sqrt is correctly rounded either way)."""
     n = x.shape[0]
     re2 = re * re
-    px, py = period[0], period[1]
     indptr, indices, r = _pairs_up_to(n, cand_idx.shape[0])
     pos = 0
     for i in range(n):
         xi, yi = x[i, 0], x[i, 1]
         for k in range(cand_ptr[i], cand_ptr[i + 1]):
             j = cand_idx[k]
-            dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+            dx, dy = separation_2d(x, period, i, j, xi, yi)
             r2 = dx * dx + dy * dy
             if r2 < re2:
                 indices[pos] = j
@@ -585,7 +614,7 @@ class NeighbourSearch:
         got = self._thinner.get(re)
         if got is None:
             filt = _filter_2d_serial if self._x_ref.shape[1] == 2 else _filter
-            got = self._thinner[re] = filt(self._x_ref, cutoff, *self._cand, period)[:2]
+            got = self._thinner[re] = filt(self._x_ref, cutoff, *self._cand, periods_or_none(period))[:2]
         return got
 
     def pairs(self, x: np.ndarray, re: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -619,7 +648,7 @@ class NeighbourSearch:
             kernel = _filter_2d_serial if nb.get_num_threads() == 1 else _filter_2d
         else:
             kernel = _filter
-        out = {order[0]: kernel(x, order[0], *self._candidates(order[0], period), period)}
+        out = {order[0]: kernel(x, order[0], *self._candidates(order[0], period), periods_or_none(period))}
         rest = order[1:]
         while rest:
             bigger = out[min(out)]

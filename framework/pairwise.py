@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .neighbours import _image, _separation_2d
+from .neighbours import periods_or_none, separation, separation_2d  # noqa: F401 (re-exported for plugins)
 
 
 @nb.njit(cache=True)
@@ -173,23 +173,10 @@ def over_r_squared(w, r, coef):
     return out
 
 
-@nb.njit(cache=True, inline="always")
-def separation(x, period, i, j, a):
-    """x_j - x_i along axis a (m), the minimum image along an axis of period[a] > 0: the ``rij[k, a]``
-    of the pair (i, j) to the bit (:class:`mpsph.Pairs`), formed from the positions the pairs were
-    found at, as the neighbour search does not store it."""
-    return _image(x[j, a] - x[i, a], period[a])
-
-
-# (dx, dy) = separation_2d(x, i, j, x_i, y_i, period_x, period_y): the 2D form of :func:`separation`,
-# x_i, y_i the row's position held in registers (the neighbour search's own, so the same numbers)
-separation_2d = _separation_2d
-
-
 def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, r=None, coef=1.0):
     """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i
     formed from the positions x (N, d) m the pairs were found at, minimum image along the axes of
-    period > 0 (``pairs.x``, ``pairs.period``).
+    period > 0 (``pairs.x``, ``pairs.period``; None for none).
 
     Rows of FLUID particles (and WALL ones with ``wall_rows``); base_i = phi_i or, with ``use_min``,
     the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
@@ -202,8 +189,8 @@ def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, 
     if d == 2 and phi.shape[1] == 2 and not use_min:
         kernel = _gradient_2d_vector
     weights = r is not None
-    return kernel(row_blocks(kind, wall_rows), indptr, indices, x, period, f, r if weights else f, float(coef),
-                  weights, kind, phi, use_min, wall_rows)
+    return kernel(row_blocks(kind, wall_rows), indptr, indices, x, periods_or_none(period), f, r if weights else f,
+                  float(coef), weights, kind, phi, use_min, wall_rows)
 
 
 @nb.njit(cache=True, inline="always")
@@ -222,7 +209,6 @@ def _factor(f, r, coef, weights, k):
 @nb.njit(cache=True, parallel=True)
 def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
-    px, py = period[0], period[1]
     out = np.zeros((n, 2, m))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -244,7 +230,7 @@ def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                     fk = _factor(f, r, coef, weights, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
-                    dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+                    dx, dy = separation_2d(x, period, i, j, xi, yi)
                     diff = phi[j, b] - base
                     s0 += fk * dx * diff
                     s1 += fk * dy * diff
@@ -259,7 +245,6 @@ def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights,
     components in one pass over the pairs, each pair's factor formed once, the same sums to the bit
     (the same products added in the same order)."""
     n = indptr.shape[0] - 1
-    px, py = period[0], period[1]
     out = np.zeros((n, 2, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -276,7 +261,7 @@ def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights,
                 fk = _factor(f, r, coef, weights, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
-                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+                dx, dy = separation_2d(x, period, i, j, xi, yi)
                 d0 = phi[j, 0] - b0
                 d1 = phi[j, 1] - b1
                 s00 += fk * dx * d0
@@ -355,15 +340,14 @@ def pair_divergence(indptr, indices, x, period, f, kind, u, r=None, coef=1.0):
     and coef as in :func:`pair_gradient`)."""
     weights = r is not None
     kernel = _divergence_2d if x.shape[1] == 2 else _divergence_nd
-    return kernel(row_blocks(kind, True), indptr, indices, x, period, f, r if weights else f, float(coef), weights,
-                  kind, u)
+    return kernel(row_blocks(kind, True), indptr, indices, x, periods_or_none(period), f, r if weights else f,
+                  float(coef), weights, kind, u)
 
 
 @nb.njit(cache=True, parallel=True)
 def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, u):
     """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
     n = indptr.shape[0] - 1
-    px, py = period[0], period[1]
     out = np.zeros(n)
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -376,7 +360,7 @@ def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind
                 j = indices[k]
                 if kind[j] == 2:
                     continue
-                dx, dy = _separation_2d(x, i, j, xi, yi, px, py)
+                dx, dy = separation_2d(x, period, i, j, xi, yi)
                 s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * dx + (u[j, 1] - uy) * dy)
             out[i] = s
     return out

@@ -64,8 +64,8 @@ import mpsph
 from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, pairwise_matrix
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums, separation,
-                            separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
+                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.viscous_limits import free_patch_limit
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
@@ -105,7 +105,6 @@ def _symmetric_divergence_22(blocks, indptr, indices, x, period, r, dw, kind, in
     """:func:`_symmetric_divergence` for d = m = 2 with the row's sums in scalars (the same additions
     in the same order, so the same result; 0.5 of the time on the flagship's pairs)."""
     n = indptr.shape[0] - 1
-    px, py = period[0], period[1]
     out = np.zeros((n, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -122,7 +121,7 @@ def _symmetric_divergence_22(blocks, indptr, indices, x, period, r, dw, kind, in
                     continue
                 aj = inv_n2[j]
                 f = -dw[k] / r[k]
-                dx, dy = separation_2d(x, i, j, xi, yi, px, py)
+                dx, dy = separation_2d(x, period, i, j, xi, yi)
                 g = f * dx
                 s0 += (t00 + t[j, 0, 0] * aj) * g
                 s1 += (t01 + t[j, 0, 1] * aj) * g
@@ -138,7 +137,8 @@ def _divergence_of_tensor(indptr, indices, x, period, r, dw, kind, inv_n2, t, co
     """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies), given
     1/n^2 per particle (the same numbers as 1/(n_j n_j) formed per pair, without its division there)."""
     kernel = _symmetric_divergence_22 if x.shape[1] == 2 and t.shape[2] == 2 else _symmetric_divergence
-    return kernel(row_blocks(kind), indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies)
+    return kernel(row_blocks(kind), indptr, indices, x, periods_or_none(period), r, dw, kind, inv_n2, t, coef,
+                  with_dummies)
 
 
 @nb.njit(cache=True)

@@ -89,8 +89,8 @@ import numba as nb
 import numpy as np
 
 import mpsph
-from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_blocks, row_sums, separation,
-                            separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
+from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
+                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 from mpsph.viscous_limits import free_patch_limit, viscous_jacobian
 
@@ -142,7 +142,6 @@ def _stress_divergence_2d(blocks, indptr, indices, x, period, r, w, dw, kind, ta
     the bit (the same products added in the same order), 0.176 -> 0.078 us per particle-step on the
     flagship at t = 0.3 s (cProfile, one thread; the general loop allocated its accumulator in every row)."""
     n = indptr.shape[0] - 1
-    px, py = period[0], period[1]
     out = np.zeros((n, 2))
     for c in nb.prange(blocks.shape[0] - 1):
         for i in range(blocks[c], blocks[c + 1]):
@@ -159,7 +158,7 @@ def _stress_divergence_2d(blocks, indptr, indices, x, period, r, w, dw, kind, ta
                 if kind[j] == 2 or r[k] == 0.0:
                     continue
                 f = -dw[k] / r[k]
-                dx, dy = separation_2d(x, i, j, xi, yi, px, py)
+                dx, dy = separation_2d(x, period, i, j, xi, yi)
                 g0 = f * dx
                 s0 += (t00 + tau[j, 0, 0]) * g0
                 s1 += (t01 + tau[j, 0, 1]) * g0
@@ -301,8 +300,8 @@ class XiangChenOperators(mpsph.OperatorSet):
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
         kernel = _stress_divergence_2d if pairs.x.shape[1] == 2 else _stress_divergence
-        return kernel(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.w, pairs.dw,
-                      pairs.kind, tau, self_w, 1.0 / rho)
+        return kernel(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.x, periods_or_none(pairs.period),
+                      pairs.r, pairs.w, pairs.dw, pairs.kind, tau, self_w, 1.0 / rho)
 
     def viscous_acceleration(self, pairs, u, mu, rho):
         """(1/rho) <div tau>_i of eq. (8); with ``null_mode_damping`` c > 0 plus c (L_mu u - D_mu u)/rho,
