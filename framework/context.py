@@ -46,7 +46,10 @@ class StepContext:
     ``pairs_within(re)`` those of a radius no stage names (m), computed alone.
     ``prefetch(stages)`` announces the stages that will ask for pairs at the present positions, so
     the first request computes all their radii in one pass over the neighbour candidates; a smaller
-    radius is also cut out of a larger one already computed at the same positions.
+    radius is also cut out of a larger one already computed at the same positions. Each pair list
+    keeps a copy of the positions it was found at (``Pairs.x``, shared by the radii of one update),
+    so a stage that moves particles in place does not change the separations its loops form;
+    ``period`` (m per axis, 0 for an open one) is the search's.
     """
 
     def __init__(self, state: State, *, rho: float, dt: float, l0: float, gravity: np.ndarray,

@@ -234,6 +234,24 @@ def _subset_serial(indptr, indices, r, re):
     return out_ptr, out_idx[:p], out_r[:p]
 
 
+@nb.njit(cache=True, inline="always")
+def _copy_row_two(indptr, indices, r, re1, re2, i, p, q, idx1, r1, idx2, r2):
+    """Copy row i's pairs closer than re1 to (idx1, r1) from position p on and those closer than re2
+    < re1 to (idx2, r2) from q on; returns the next positions."""
+    for k in range(indptr[i], indptr[i + 1]):
+        rk = r[k]
+        if rk < re1:
+            j = indices[k]
+            idx1[p] = j
+            r1[p] = rk
+            p += 1
+            if rk < re2:
+                idx2[q] = j
+                r2[q] = rk
+                q += 1
+    return p, q
+
+
 @nb.njit(cache=True)
 def _cut_two(indptr, indices, r, re1, re2):
     """The pairs closer than re1 and those closer than re2 < re1 of a pair list, in one pass on one
@@ -245,17 +263,7 @@ def _cut_two(indptr, indices, r, re1, re2):
     p = 0
     q = 0
     for i in range(n):
-        for k in range(indptr[i], indptr[i + 1]):
-            rk = r[k]
-            if rk < re1:
-                j = indices[k]
-                idx1[p] = j
-                r1[p] = rk
-                p += 1
-                if rk < re2:
-                    idx2[q] = j
-                    r2[q] = rk
-                    q += 1
+        p, q = _copy_row_two(indptr, indices, r, re1, re2, i, p, q, idx1, r1, idx2, r2)
         ptr1[i + 1] = p
         ptr2[i + 1] = q
     return (ptr1, idx1[:p], r1[:p]), (ptr2, idx2[:q], r2[:q])
@@ -311,18 +319,7 @@ def _cut_two_parallel(indptr, indices, r, re1, re2):
     idx1, r1 = _empty_pairs(ptr1)
     idx2, r2 = _empty_pairs(ptr2)
     for i in nb.prange(n):
-        p, q = ptr1[i], ptr2[i]
-        for k in range(indptr[i], indptr[i + 1]):
-            rk = r[k]
-            if rk < re1:
-                j = indices[k]
-                idx1[p] = j
-                r1[p] = rk
-                p += 1
-                if rk < re2:
-                    idx2[q] = j
-                    r2[q] = rk
-                    q += 1
+        _copy_row_two(indptr, indices, r, re1, re2, i, ptr1[i], ptr2[i], idx1, r1, idx2, r2)
     return (ptr1, idx1, r1), (ptr2, idx2, r2)
 
 
