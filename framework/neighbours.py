@@ -107,17 +107,6 @@ def _filter(x, re, cand_ptr, cand_idx, period):
 
 
 @nb.njit(cache=True, inline="always")
-def _separation_2d(x, i, j, xi, yi, px, py):
-    """x_j - x_i in 2D, the minimum image along the axes of period px, py > 0."""
-    dx, dy = x[j, 0] - xi, x[j, 1] - yi
-    if px > 0.0:
-        dx -= px * np.floor(dx / px + 0.5)
-    if py > 0.0:
-        dy -= py * np.floor(dy / py + 0.5)
-    return dx, dy
-
-
-@nb.njit(cache=True, inline="always")
 def separation(x, period, i, j, a):
     """x_j - x_i along axis a (m): the ``rij[k, a]`` of the pair (i, j) to the bit (:class:`mpsph.Pairs`),
     formed from the positions the pairs were found at, as the neighbour search does not store it.

@@ -201,6 +201,17 @@ def _factor(f, r, coef, weights, k):
     return coef * f[k] / (r[k] * r[k]) if r[k] > 0.0 else 0.0
 
 
+@nb.njit(cache=True, inline="always")
+def _row_minimum(indices, kind, phi, lo, hi, b, start):
+    """min(start, phi_j[b]) over the non-dummy neighbours j of pairs lo..hi-1 of a row."""
+    base = start
+    for k in range(lo, hi):
+        j = indices[k]
+        if kind[j] != 2:
+            base = min(base, phi[j, b])
+    return base
+
+
 # In 2D and 3D the sums of a row are kept in scalars, one per direction, which the compiler holds in
 # registers; accumulating into out[i, a, b] in the pair loop (_gradient_nd, any dimension) stores to
 # memory at every pair, as the arrays may alias, and took 1.6-3x as long on the flagship's 3.1 l0
@@ -217,12 +228,7 @@ def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
             lo, hi = indptr[i], indptr[i + 1]
             xi, yi = x[i, 0], x[i, 1]
             for b in range(m):
-                base = phi[i, b]
-                if use_min:
-                    for k in range(lo, hi):
-                        j = indices[k]
-                        if kind[j] != 2:
-                            base = min(base, phi[j, b])
+                base = _row_minimum(indices, kind, phi, lo, hi, b, phi[i, b]) if use_min else phi[i, b]
                 s0 = 0.0
                 s1 = 0.0
                 for k in range(lo, hi):
@@ -285,12 +291,7 @@ def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 continue
             lo, hi = indptr[i], indptr[i + 1]
             for b in range(m):
-                base = phi[i, b]
-                if use_min:
-                    for k in range(lo, hi):
-                        j = indices[k]
-                        if kind[j] != 2:
-                            base = min(base, phi[j, b])
+                base = _row_minimum(indices, kind, phi, lo, hi, b, phi[i, b]) if use_min else phi[i, b]
                 s0 = 0.0
                 s1 = 0.0
                 s2 = 0.0

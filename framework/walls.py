@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .neighbours import _image, _max_displacement2, _periods, _separation_2d, _sort_rows, points_within
+from .neighbours import _image, _max_displacement2, _periods, _sort_rows, points_within, separation_2d
 from .state import DUMMY, FLUID, WALL
 
 TREATMENTS = ("no_slip", "mirror", "free_slip")
@@ -99,13 +99,13 @@ def _mirror(points, x, u, cand_ptr, cand_idx, support, period, solid, ratio, out
     time of a loop over the axes into an array, on the flagship's mirror points)."""
     m, d = points.shape
     s2, inv = support * support, 2.0 / support
-    px, py, pz = period[0], period[1], period[d - 1] if d == 3 else 0.0
+    pz = period[d - 1] if d == 3 else 0.0
     for k in range(m):
         xk, yk, zk = points[k, 0], points[k, 1], points[k, d - 1]
         total, sx, sy, sz = 0.0, 0.0, 0.0, 0.0
         for p in range(cand_ptr[k], cand_ptr[k + 1]):
             j = cand_idx[p]
-            dx, dy = _separation_2d(x, k, j, xk, yk, px, py)
+            dx, dy = separation_2d(x, period, k, j, xk, yk)
             r2 = dx * dx + dy * dy
             if d == 3:
                 dz = _image(x[j, 2] - zk, pz)
