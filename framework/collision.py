@@ -11,6 +11,7 @@ by deriving its ``Params`` from :class:`CollisionParams`.
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
 from .context import StepContext
 from .params import Params, param
@@ -35,8 +36,8 @@ def _collide(indptr, indices, rij, r, kind, u, distance, restitution):
     for i in range(n):
         if kind[i] != 0:
             continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[k])
             if kind[j] == 2 or r[k] >= distance or r[k] == 0.0:
                 continue
             approach = 0.0

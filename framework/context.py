@@ -58,6 +58,7 @@ class StepContext:
         self.state, self.rho, self.dt, self.l0, self.gravity = state, rho, dt, l0, gravity
         self.kernel, self.operators, self.radii, self.search = kernel, operators, radii, search
         self.period = _periods(search.period, search.origin, state.dim)[0]  # m per axis, 0: open
+        self.period.flags.writeable = False  # the pairs' period, read by every pair loop
         self.timer = timer if timer is not None else StageTimer()
         self.previous: tuple[np.ndarray, np.ndarray] | None = None
         self._cache: dict[float, Pairs] = {}

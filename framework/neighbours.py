@@ -73,6 +73,14 @@ def _empty_pairs(indptr):
 # the 4.1 l0 filter 0.81 of the time with (indices, r) against (indices, rij, r), the two cuts to 3.1
 # and 2.1 l0 0.65 (0.53 in one pass, _cut_two); a divergence forming x_j - x_i from the positions
 # took 1.01 of the time of one reading them (docs/performance.md, item 40).
+#
+# The pair loops here and in every kernel over pair lists index with unsigned integers: a row's range
+# as range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])) and a neighbour as np.uint64(indices[k]).
+# numba wraps a negative signed index around (a compare and a select at every access), which it cannot
+# rule out for a range read from indptr; an unsigned index is a plain load. The same results to the
+# bit in 0.53-0.76 of the time (the flagship's pairs at t = 0.3 s, one thread: this filter 0.73, the
+# divergence 0.63, the gradients 0.60-0.75; docs/performance.md, item 41). Arithmetic mixing a uint64
+# with a signed integer gives a float in numba: these indices are only used to index.
 @nb.njit(cache=True, parallel=True)
 def _filter(x, re, cand_ptr, cand_idx, period):
     """Pairs closer than re among the candidates: CSR (indptr, indices, r), r = |x_j - x_i| (minimum
@@ -84,8 +92,8 @@ def _filter(x, re, cand_ptr, cand_idx, period):
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
         cnt = 0
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            j = cand_idx[k]
+        for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
+            j = np.uint64(cand_idx[k])
             r2 = 0.0
             for a in range(d):
                 dx = separation(x, period, i, j, a)
@@ -98,7 +106,7 @@ def _filter(x, re, cand_ptr, cand_idx, period):
     indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
         pos = indptr[i]
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
+        for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
             if r2c[k] < re2:
                 indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
@@ -130,11 +138,24 @@ def separation_2d(x, period, i, j, xi, yi):
 def periods_or_none(period):
     """The ``period`` argument of the pair loops: None when no axis is periodic (``period`` None or all 0),
     so they carry no image test (a divergence on the flagship's pairs took 1.19 of the time of one
-    reading stored separations with the test, 1.04 without it), else the periods as floats (m)."""
+    reading stored separations with the test, 1.04 without it), else the periods as floats (m). The
+    answer for a read-only array (a step's ``Pairs.period``) is remembered: about 10 us a call saved,
+    six calls a step."""
     if period is None:
         return None
-    period = np.ascontiguousarray(period, dtype=np.float64)
-    return period if np.any(period > 0.0) else None
+    hit = _PRUNED.get(id(period))
+    if hit is not None and hit[0] is period:
+        return hit[1]
+    out = np.ascontiguousarray(period, dtype=np.float64)
+    out = out if np.any(out > 0.0) else None
+    if isinstance(period, np.ndarray) and not period.flags.writeable:
+        if len(_PRUNED) > 64:
+            _PRUNED.clear()
+        _PRUNED[id(period)] = (period, out)
+    return out
+
+
+_PRUNED: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}  # periods_or_none of read-only arrays
 
 
 @nb.njit(cache=True, parallel=True)
@@ -150,8 +171,8 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
     for i in nb.prange(n):
         xi, yi = x[i, 0], x[i, 1]
         cnt = 0
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            j = cand_idx[k]
+        for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
+            j = np.uint64(cand_idx[k])
             dx, dy = separation_2d(x, period, i, j, xi, yi)
             r2 = dx * dx + dy * dy
             r2c[k] = r2
@@ -162,7 +183,7 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
     indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
         pos = indptr[i]
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
+        for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
             if r2c[k] < re2:
                 indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
@@ -192,8 +213,8 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     pos = 0
     for i in range(n):
         xi, yi = x[i, 0], x[i, 1]
-        for k in range(cand_ptr[i], cand_ptr[i + 1]):
-            j = cand_idx[k]
+        for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
+            j = np.uint64(cand_idx[k])
             dx, dy = separation_2d(x, period, i, j, xi, yi)
             r2 = dx * dx + dy * dy
             if r2 < re2:
@@ -213,7 +234,7 @@ def _subset_serial(indptr, indices, r, re):
     out_ptr, out_idx, out_r = _pairs_up_to(n, indices.shape[0])
     p = 0
     for i in range(n):
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             rk = r[k]
             if rk < re:
                 out_idx[p] = indices[k]
@@ -227,7 +248,7 @@ def _subset_serial(indptr, indices, r, re):
 def _copy_row_two(indptr, indices, r, re1, re2, i, p, q, idx1, r1, idx2, r2):
     """Copy row i's pairs closer than re1 to (idx1, r1) from position p on and those closer than re2
     < re1 to (idx2, r2) from q on; returns the next positions."""
-    for k in range(indptr[i], indptr[i + 1]):
+    for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
         rk = r[k]
         if rk < re1:
             j = indices[k]
@@ -265,7 +286,7 @@ def _cut_pointer(indptr, r, re):
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in nb.prange(n):
         c = 0
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             if r[k] < re:
                 c += 1
         counts[i + 1] = c
@@ -280,7 +301,7 @@ def _subset(indptr, indices, r, re, out_ptr):
     out_idx, out_r = _empty_pairs(out_ptr)
     for i in nb.prange(n):
         p = out_ptr[i]
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             if r[k] < re:
                 out_idx[p] = indices[k]
                 out_r[p] = r[k]
@@ -297,7 +318,7 @@ def _cut_two_parallel(indptr, indices, r, re1, re2):
     for i in nb.prange(n):
         a = 0
         b = 0
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             if r[k] < re1:
                 a += 1
                 if r[k] < re2:
@@ -325,8 +346,8 @@ def separations(indptr, indices, x, period):
     n, d = x.shape
     rij = np.empty((indices.shape[0], d))
     for i in nb.prange(n):
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[k])
             for a in range(d):
                 rij[k, a] = _image(x[j, a] - x[i, a], period[a])
     return rij
@@ -341,7 +362,7 @@ def _max_displacement2(x, x_ref):
         for a in range(d):
             dx = x[i, a] - x_ref[i, a]
             s += dx * dx
-        best[i] = s
+        best[i] = s if s <= np.inf else np.inf  # a non-finite position: inf (so the lists are rebuilt)
     return best.max() if n else 0.0
 
 
@@ -383,7 +404,7 @@ def _query(points, x, cutoff, lo, size, dims, order, sorted_keys, cell_start, de
                 if not ok:
                     continue
                 start, stop = _cell_range(key, sorted_keys, cell_start, dense)
-                for s in range(start, stop):
+                for s in range(np.uint64(start), np.uint64(stop)):
                     j = order[s]
                     if skip_self and j == i:
                         continue
@@ -468,7 +489,7 @@ def _candidates_2d(x, cutoff, lo, size, dims, period):
                 for first, last in ((f0, l0), (f1, l1)):
                     if first > last:
                         continue
-                    for s in range(start[first], start[last + 1]):
+                    for s in range(np.uint64(start[first]), np.uint64(start[last + 1])):
                         dx, dy = xs[s, 0] - xj, xs[s, 1] - yj
                         if px > 0.0:
                             dx -= px * np.floor(dx / px + 0.5)
@@ -580,6 +601,14 @@ class NeighbourSearch:
         self._x_ref: np.ndarray | None = None
         self._cand: tuple[np.ndarray, np.ndarray] | None = None
         self._thinner: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._period: np.ndarray | None = None
+
+    def _period_array(self, d: int) -> np.ndarray:
+        """The periods (m per axis, 0: open) as a read-only array, made once."""
+        if self._period is None or self._period.shape[0] != d:
+            self._period = _periods(self.period, self.origin, d)[0]
+            self._period.flags.writeable = False
+        return self._period
 
     def _update(self, x: np.ndarray) -> None:
         if (self._x_ref is None or self._x_ref.shape != x.shape
@@ -608,7 +637,7 @@ class NeighbourSearch:
         Each row's neighbours are in ascending order of their index."""
         x = np.ascontiguousarray(x, dtype=np.float64)
         indptr, indices, r = self.pairs_many(x, [re])[0]
-        period, _ = _periods(self.period, self.origin, x.shape[1])
+        period = self._period_array(x.shape[1])
         return indptr, indices, separations(indptr, indices, x, period), r
 
     def pairs_many(self, x: np.ndarray, radii) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -622,10 +651,8 @@ class NeighbourSearch:
         if max(radii) > self.max_radius * (1 + 1e-12):
             raise ValueError(f"radius {max(radii)} exceeds the search radius {self.max_radius}")
         x = np.ascontiguousarray(x, dtype=np.float64)
-        if not np.all(np.isfinite(x)):
-            raise ValueError("neighbour search got non-finite positions")
-        self._update(x)
-        period, _ = _periods(self.period, self.origin, x.shape[1])
+        self._update(x)  # non-finite positions raise there (their displacement is infinite: a rebuild)
+        period = self._period_array(x.shape[1])
         # the largest radius from the candidates, each smaller one cut out of the one above it (a
         # streaming pass: measured 2.8 ms for 4.1 l0 and 0.75 ms for 3.1 out of it, on the flagship's
         # 3,256 particles, against 6.3 ms for one pass filling three lists)

@@ -65,8 +65,8 @@ def _apply_pairwise_2d(blocks, indptr, indices, kind, k, u, wall_rows):
                 continue
             s0 = 0.0
             s1 = 0.0
-            for p in range(indptr[i], indptr[i + 1]):
-                j = indices[p]
+            for p in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[p])
                 s0 += k[p] * (u[j, 0] - u[i, 0])
                 s1 += k[p] * (u[j, 1] - u[i, 1])
             out[i, 0] = s0
@@ -82,8 +82,8 @@ def _apply_pairwise_nd(blocks, indptr, indices, kind, k, u, wall_rows):
         for i in range(blocks[c], blocks[c + 1]):
             if kind[i] == 2 or (kind[i] == 1 and not wall_rows):
                 continue
-            for p in range(indptr[i], indptr[i + 1]):
-                j = indices[p]
+            for p in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[p])
                 for a in range(d):
                     out[i, a] += k[p] * (u[j, a] - u[i, a])
     return out
@@ -98,8 +98,8 @@ def viscosity_coefficients(indptr, indices, w, kind, mu, coef, harmonic, wall_fl
     for i in nb.prange(indptr.shape[0] - 1):
         if kind[i] == 2:
             continue
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[k])
             if kind[j] == 2:
                 continue
             out[k] = coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[k]
@@ -139,8 +139,8 @@ def _viscous_pairwise_2d(blocks, indptr, indices, w, kind, mu, coef, harmonic, w
                 continue
             s0 = 0.0
             s1 = 0.0
-            for p in range(indptr[i], indptr[i + 1]):
-                j = indices[p]
+            for p in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[p])
                 k = 0.0 if kind[j] == 2 else coef * _pair_viscosity(mu, kind, i, j, harmonic, wall_fluid) * w[p]
                 s0 += k * (u[j, 0] - u[i, 0])
                 s1 += k * (u[j, 1] - u[i, 1])
@@ -158,7 +158,7 @@ def skip_dummy(indptr, indices, kind, c, scale=1.0):
         if kind[i] == 2:
             out[lo:hi] = 0.0
             continue
-        for k in range(lo, hi):
+        for k in range(np.uint64(lo), np.uint64(hi)):
             out[k] = 0.0 if kind[np.uint64(indices[k])] == 2 else scale * c[k]
     return out
 
@@ -205,8 +205,8 @@ def _factor(f, r, coef, weights, k):
 def _row_minimum(indices, kind, phi, lo, hi, b, start):
     """min(start, phi_j[b]) over the non-dummy neighbours j of pairs lo..hi-1 of a row."""
     base = start
-    for k in range(lo, hi):
-        j = indices[k]
+    for k in range(np.uint64(lo), np.uint64(hi)):
+        j = np.uint64(indices[k])
         if kind[j] != 2:
             base = min(base, phi[j, b])
     return base
@@ -231,8 +231,8 @@ def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 base = _row_minimum(indices, kind, phi, lo, hi, b, phi[i, b]) if use_min else phi[i, b]
                 s0 = 0.0
                 s1 = 0.0
-                for k in range(lo, hi):
-                    j = indices[k]
+                for k in range(np.uint64(lo), np.uint64(hi)):
+                    j = np.uint64(indices[k])
                     fk = _factor(f, r, coef, weights, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
@@ -262,8 +262,8 @@ def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights,
             s10 = 0.0
             s01 = 0.0
             s11 = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 fk = _factor(f, r, coef, weights, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
@@ -295,8 +295,8 @@ def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 s0 = 0.0
                 s1 = 0.0
                 s2 = 0.0
-                for k in range(lo, hi):
-                    j = indices[k]
+                for k in range(np.uint64(lo), np.uint64(hi)):
+                    j = np.uint64(indices[k])
                     fk = _factor(f, r, coef, weights, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
@@ -320,13 +320,13 @@ def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 continue
             base = phi[i].copy()
             if use_min:
-                for k in range(indptr[i], indptr[i + 1]):
-                    j = indices[k]
+                for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                    j = np.uint64(indices[k])
                     if kind[j] != 2:
                         for b in range(m):
                             base[b] = min(base[b], phi[j, b])
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 fk = _factor(f, r, coef, weights, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
@@ -357,8 +357,8 @@ def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind
             ux, uy = u[i, 0], u[i, 1]
             xi, yi = x[i, 0], x[i, 1]
             s = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 if kind[j] == 2:
                     continue
                 dx, dy = separation_2d(x, period, i, j, xi, yi)
@@ -376,8 +376,8 @@ def _divergence_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind
             if kind[i] == 2:
                 continue
             s = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 if kind[j] == 2:
                     continue
                 dot = 0.0
@@ -395,7 +395,7 @@ def row_sums(indptr, w, start):
     out = np.empty(n)
     for i in nb.prange(n):
         s = start
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             s += w[k]
         out[i] = s
     return out
@@ -408,8 +408,8 @@ def nearest_among(indptr, indices, r, rows, among, r_max):
     for k in range(rows.shape[0]):
         i = rows[k]
         best = r_max
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
+        for p in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[p])
             if among[j] and r[p] < best:
                 best = r[p]
                 out[k] = j

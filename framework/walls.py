@@ -67,11 +67,11 @@ def _shepard_sum(indptr, indices, dist, values, support):
     out = np.zeros((m, k))
     total = np.zeros(m)
     for i in range(m):
-        for p in range(indptr[i], indptr[i + 1]):
+        for p in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             w = _spline_shape(dist[p] / (0.5 * support))
             total[i] += w
             for a in range(k):
-                out[i, a] += w * values[indices[p], a]
+                out[i, a] += w * values[np.uint64(indices[p]), a]
         if total[i] > 0.0:
             for a in range(k):
                 out[i, a] /= total[i]
@@ -103,8 +103,8 @@ def _mirror(points, x, u, cand_ptr, cand_idx, support, period, solid, ratio, out
     for k in range(m):
         xk, yk, zk = points[k, 0], points[k, 1], points[k, d - 1]
         total, sx, sy, sz = 0.0, 0.0, 0.0, 0.0
-        for p in range(cand_ptr[k], cand_ptr[k + 1]):
-            j = cand_idx[p]
+        for p in range(np.uint64(cand_ptr[k]), np.uint64(cand_ptr[k + 1])):
+            j = np.uint64(cand_idx[p])
             dx, dy = separation_2d(x, period, k, j, xk, yk)
             r2 = dx * dx + dy * dy
             if d == 3:

@@ -85,8 +85,8 @@ def _symmetric_divergence(blocks, indptr, indices, x, period, r, dw, kind, inv_n
             if kind[i] != 0:
                 continue
             ai = inv_n2[i]
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
                     continue
                 aj = inv_n2[j]
@@ -115,8 +115,8 @@ def _symmetric_divergence_22(blocks, indptr, indices, x, period, r, dw, kind, in
             xi, yi = x[i, 0], x[i, 1]
             s0 = 0.0
             s1 = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
                     continue
                 aj = inv_n2[j]
@@ -159,8 +159,8 @@ def _volume_factor(indptr, indices, r, dw, volume):
     """-V_j W'_ij / r_ij per pair, V_j = 1/n_j given per particle (0 at r = 0)."""
     f = np.empty(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            f[k] = -volume[indices[k]] * dw[k] / r[k] if r[k] > 0.0 else 0.0
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            f[k] = -volume[np.uint64(indices[k])] * dw[k] / r[k] if r[k] > 0.0 else 0.0
     return f
 
 
@@ -169,8 +169,8 @@ def _pair_weights(indptr, indices, r, dw, n_i, eta2, harmonic_density):
     """(-r W')/(r^2 + eta^2) times 8/(n_i + n_j)^2 (the Shao-Lo Laplacian) or 2/(n_i n_j) (Morris), per pair."""
     out = np.zeros(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[k])
             s = -r[k] * dw[k] / (r[k] * r[k] + eta2)
             if harmonic_density:
                 out[k] = 2.0 * s / (n_i[i] * n_i[j])

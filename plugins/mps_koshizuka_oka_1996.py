@@ -113,14 +113,14 @@ def _gradient_corrected(indptr, indices, rij, r, w, kind, phi, coef, use_min, rh
             continue
         base = phi[i]
         if use_min:
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
                 if kind[j] != 2 and phi[j] < base:
                     base = phi[j]
         v = np.zeros(d)
         m = np.zeros((d, d))
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
+        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+            j = np.uint64(indices[k])
             if kind[j] == 2:
                 continue
             f = w[k] / (r[k] * r[k])

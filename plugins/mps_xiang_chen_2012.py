@@ -120,9 +120,9 @@ def _stress_divergence(blocks, indptr, indices, x, period, r, w, dw, kind, tau, 
                 continue
             den = self_w
             acc = np.zeros(d)
-            for k in range(indptr[i], indptr[i + 1]):
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
                 den += w[k]
-                j = indices[k]
+                j = np.uint64(indices[k])
                 if kind[j] == 2 or r[k] == 0.0:
                     continue
                 f = -dw[k] / r[k]  # grad_i W_ij = f * r_ij, r_ij = x_j - x_i
@@ -152,9 +152,9 @@ def _stress_divergence_2d(blocks, indptr, indices, x, period, r, w, dw, kind, ta
             den = self_w
             s0 = 0.0
             s1 = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
                 den += w[k]
-                j = indices[k]
+                j = np.uint64(indices[k])
                 if kind[j] == 2 or r[k] == 0.0:
                     continue
                 f = -dw[k] / r[k]

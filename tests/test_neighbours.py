@@ -273,3 +273,32 @@ def test_the_2d_candidate_build_is_the_general_one_to_the_bit(seed, px, py, cuto
         return
     got = _candidates_2d(x, cutoff, *half, period)
     assert np.array_equal(got[0], indptr) and np.array_equal(got[1], indices)
+
+
+def test_periods_or_none_remembers_only_read_only_arrays():
+    """The pair loops' period argument: None without a periodic axis, else the periods; the answer for a
+    read-only array (a step's Pairs.period) is kept, one that can still change is looked at every call."""
+    from mpsph.neighbours import periods_or_none
+    assert periods_or_none(None) is None
+    frozen = np.array([0.0, 2.0])
+    frozen.flags.writeable = False
+    first = periods_or_none(frozen)
+    np.testing.assert_array_equal(first, [0.0, 2.0])
+    assert periods_or_none(frozen) is first
+    open_axes = np.zeros(2)
+    assert periods_or_none(open_axes) is None
+    open_axes[1] = 1.5  # writable: not remembered
+    np.testing.assert_array_equal(periods_or_none(open_axes), [0.0, 1.5])
+
+
+def test_non_finite_positions_are_refused_after_a_build_too():
+    """pairs_many checks the positions through the displacement since the last build (a NaN or an
+    infinity is an infinite displacement, which rebuilds, and the build refuses it)."""
+    x = np.random.default_rng(3).uniform(0.0, 1.0, (200, 2))
+    search = NeighbourSearch(0.1, 0.01)
+    search.pairs_many(x, [0.1])
+    for bad in (np.nan, np.inf):
+        y = x.copy()
+        y[7, 1] = bad
+        with pytest.raises(ValueError, match="non-finite"):
+            search.pairs_many(y, [0.1])

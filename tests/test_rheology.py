@@ -254,3 +254,23 @@ def test_rheologies_are_registered_through_entry_points():
     assert reg.origin("rheology", "cross") == "rheology_cross"
     units = {p.name: p.unit for p in reg.parameters("rheology", "cross")}
     assert units["mu_0"] == "Pa s" and units["K"] == "s" and units["bingham_yield_stress"] == "Pa"
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), dim=st.sampled_from([2, 3]))
+def test_shear_rate_magnitude_is_the_second_invariant_of_gamma(seed, dim):
+    """|gamma| = sqrt(gamma:gamma / 2), gamma = grad u + grad u^T (eq. 13 of Xiang & Chen 2012): NumPy's
+    einsum of the definition to the bit in 2D (the numba pass adds the squares in the same pairs) and to
+    round-off (4 ulp) in 3D; simple shear u = (G y, 0) gives |gamma| = |G| exactly."""
+    from mpsph.simulation import shear_rate_magnitude
+    g = np.random.default_rng(seed).normal(0.0, 10.0, (64, dim, dim))
+    gamma = g + np.swapaxes(g, 1, 2)
+    want = np.sqrt(0.5 * np.einsum("nab,nab->n", gamma, gamma))
+    got = shear_rate_magnitude(g)
+    if dim == 2:
+        np.testing.assert_array_equal(got, want)
+    else:
+        np.testing.assert_allclose(got, want, rtol=4 * np.finfo(float).eps, atol=0.0)
+    shear = np.zeros((1, dim, dim))
+    shear[0, 1, 0] = -3.5  # d u_x / d y = -3.5 1/s (grad u[a, b] = d u_b / d x_a)
+    assert shear_rate_magnitude(shear)[0] == 3.5
