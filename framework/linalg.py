@@ -539,7 +539,9 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
     where it belongs among them (with ascending neighbour indices, as the neighbour search gives them,
     the row comes out sorted). Returns (the position after the row, the diagonal's position, whether
     the row's columns ascend without the diagonal's among them: then the row is sorted and canonical)."""
-    at = -1
+    p = np.uint64(pos)  # write positions unsigned, as the pair loops' indices (mpsph.neighbours)
+    at = p
+    placed = False
     diag = diag_extra
     last = -1
     ascending = True
@@ -552,18 +554,18 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
         if cj >= 0:
             ascending = ascending and cj > last and cj != row
             last = cj
-            if at < 0 and cj > row:
-                at = pos
-                pos += 1
-            cols[pos] = cj
-            vals[pos] = -c
-            pos += 1
-    if at < 0:
-        at = pos
-        pos += 1
+            if not placed and cj > row:
+                at, placed = p, True
+                p += np.uint64(1)
+            cols[p] = cj
+            vals[p] = -c
+            p += np.uint64(1)
+    if not placed:
+        at = p
+        p += np.uint64(1)
     cols[at] = row
     vals[at] = diag
-    return pos, at, ascending
+    return np.int64(p), np.int64(at), ascending
 
 
 @nb.njit(cache=True)

@@ -105,12 +105,12 @@ def _filter(x, re, cand_ptr, cand_idx, period):
     indptr = np.cumsum(counts)
     indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
-        pos = indptr[i]
+        pos = np.uint64(indptr[i])
         for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
             if r2c[k] < re2:
                 indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
-                pos += 1
+                pos += np.uint64(1)
     return indptr, indices, r
 
 
@@ -182,12 +182,12 @@ def _filter_2d(x, re, cand_ptr, cand_idx, period):
     indptr = np.cumsum(counts)
     indices, r = _empty_pairs(indptr)
     for i in nb.prange(n):
-        pos = indptr[i]
+        pos = np.uint64(indptr[i])
         for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
             if r2c[k] < re2:
                 indices[pos] = cand_idx[k]
                 r[pos] = np.sqrt(r2c[k])
-                pos += 1
+                pos += np.uint64(1)
     return indptr, indices, r
 
 
@@ -210,7 +210,7 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
     n = x.shape[0]
     re2 = re * re
     indptr, indices, r = _pairs_up_to(n, cand_idx.shape[0])
-    pos = 0
+    pos = np.uint64(0)  # unsigned, as the indices: a plain store (0.87 of the time)
     for i in range(n):
         xi, yi = x[i, 0], x[i, 1]
         for k in range(np.uint64(cand_ptr[i]), np.uint64(cand_ptr[i + 1])):
@@ -220,7 +220,7 @@ def _filter_2d_serial(x, re, cand_ptr, cand_idx, period):
             if r2 < re2:
                 indices[pos] = j
                 r[pos] = r2
-                pos += 1
+                pos += np.uint64(1)
         indptr[i + 1] = pos
     for k in range(pos):  # a loop of its own, which the compiler vectorises
         r[k] = np.sqrt(r[k])
@@ -232,14 +232,14 @@ def _subset_serial(indptr, indices, r, re):
     """:func:`_subset` on one thread, one pass as :func:`_filter_2d_serial`."""
     n = indptr.shape[0] - 1
     out_ptr, out_idx, out_r = _pairs_up_to(n, indices.shape[0])
-    p = 0
+    p = np.uint64(0)
     for i in range(n):
         for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             rk = r[k]
             if rk < re:
                 out_idx[p] = indices[k]
                 out_r[p] = rk
-                p += 1
+                p += np.uint64(1)
         out_ptr[i + 1] = p
     return out_ptr, out_idx[:p], out_r[:p]
 
@@ -247,18 +247,18 @@ def _subset_serial(indptr, indices, r, re):
 @nb.njit(cache=True, inline="always")
 def _copy_row_two(indptr, indices, r, re1, re2, i, p, q, idx1, r1, idx2, r2):
     """Copy row i's pairs closer than re1 to (idx1, r1) from position p on and those closer than re2
-    < re1 to (idx2, r2) from q on; returns the next positions."""
+    < re1 to (idx2, r2) from q on (p, q unsigned); returns the next positions."""
     for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
         rk = r[k]
         if rk < re1:
             j = indices[k]
             idx1[p] = j
             r1[p] = rk
-            p += 1
+            p += np.uint64(1)
             if rk < re2:
                 idx2[q] = j
                 r2[q] = rk
-                q += 1
+                q += np.uint64(1)
     return p, q
 
 
@@ -270,8 +270,8 @@ def _cut_two(indptr, indices, r, re1, re2):
     n = indptr.shape[0] - 1
     ptr1, idx1, r1 = _pairs_up_to(n, indices.shape[0])
     ptr2, idx2, r2 = _pairs_up_to(n, indices.shape[0])
-    p = 0
-    q = 0
+    p = np.uint64(0)
+    q = np.uint64(0)
     for i in range(n):
         p, q = _copy_row_two(indptr, indices, r, re1, re2, i, p, q, idx1, r1, idx2, r2)
         ptr1[i + 1] = p
@@ -300,12 +300,12 @@ def _subset(indptr, indices, r, re, out_ptr):
     n = indptr.shape[0] - 1
     out_idx, out_r = _empty_pairs(out_ptr)
     for i in nb.prange(n):
-        p = out_ptr[i]
+        p = np.uint64(out_ptr[i])
         for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             if r[k] < re:
                 out_idx[p] = indices[k]
                 out_r[p] = r[k]
-                p += 1
+                p += np.uint64(1)
     return out_ptr, out_idx, out_r
 
 
@@ -329,7 +329,7 @@ def _cut_two_parallel(indptr, indices, r, re1, re2):
     idx1, r1 = _empty_pairs(ptr1)
     idx2, r2 = _empty_pairs(ptr2)
     for i in nb.prange(n):
-        _copy_row_two(indptr, indices, r, re1, re2, i, ptr1[i], ptr2[i], idx1, r1, idx2, r2)
+        _copy_row_two(indptr, indices, r, re1, re2, i, np.uint64(ptr1[i]), np.uint64(ptr2[i]), idx1, r1, idx2, r2)
     return (ptr1, idx1, r1), (ptr2, idx2, r2)
 
 
