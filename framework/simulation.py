@@ -204,6 +204,9 @@ class Simulation:
             raise ValueError("wall_velocity 'mirror' needs the scene's wall surface points (SceneData.surface); "
                              "this scene gives none: use no_slip or free_slip")
         self._ghosts = GhostVelocities(l0, scene.period, scene.domain[0], skin=skin, moving=self.moving_walls)
+        # fixed for the run (a scene's kinds and periods do not change): looked up once, not every step
+        self._walls, self._periodic = scene.walls, scene.periodic
+        self._viscous_kind: tuple[np.ndarray, np.ndarray] | None = None  # (kind, viscous_kinds of it)
         self.stages = self._assemble()
         # the stages that ask for pairs at x*: their radii are found in one pass (StepContext.prefetch)
         self._after_predict = sorted({*method.pressure.stages} | ({method.free_surface.stage} if "free_surface"
@@ -243,9 +246,11 @@ class Simulation:
     def _viscous_view(self, pairs):
         """The pairs and velocities the strain-rate and viscous stages see (:mod:`mpsph.walls`)."""
         st, treatment = self.state, self.method.wall_velocity
-        if treatment == "no_slip" or not self.scene.walls:
+        if treatment == "no_slip" or not self._walls:
             return pairs, st.u
-        view = pairs.with_kind(viscous_kinds(pairs.kind, treatment))
+        if self._viscous_kind is None or self._viscous_kind[0] is not pairs.kind:
+            self._viscous_kind = (pairs.kind, viscous_kinds(pairs.kind, treatment))
+        view = pairs.with_kind(self._viscous_kind[1])
         if treatment == "free_slip":
             return view, st.u
         with self.timer("wall_velocity"):
@@ -288,7 +293,7 @@ class Simulation:
                 st.surface = detector.detect(ctx)
         with timer("pressure"):
             info = self.method.pressure.solve(ctx)
-        if self.scene.periodic:
+        if self._periodic:
             self._wrap()
         st.t += dt
         st.step += 1
