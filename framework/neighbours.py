@@ -77,10 +77,11 @@ def _empty_pairs(indptr):
 # The pair loops here and in every kernel over pair lists index with unsigned integers: a row's range
 # as range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])) and a neighbour as np.uint64(indices[k]).
 # numba wraps a negative signed index around (a compare and a select at every access), which it cannot
-# rule out for a range read from indptr; an unsigned index is a plain load. The same results to the
-# bit in 0.53-0.76 of the time (the flagship's pairs at t = 0.3 s, one thread: this filter 0.73, the
-# divergence 0.63, the gradients 0.60-0.75; docs/performance.md, item 41). Arithmetic mixing a uint64
-# with a signed integer gives a float in numba: these indices are only used to index.
+# rule out for a range read from indptr; an unsigned index is a plain load. The filters and cuts keep
+# their write positions unsigned too. The same results to the bit in 0.39-0.76 of the time (the
+# flagship's pairs at t = 0.3 s, one thread: this filter 0.65, the cuts 0.55, the divergence 0.64, the
+# gradients 0.60-0.75; docs/performance.md, item 41). Arithmetic mixing a uint64 with a signed integer
+# gives a float in numba (so pos += np.uint64(1)): these indices are only used to index.
 @nb.njit(cache=True, parallel=True)
 def _filter(x, re, cand_ptr, cand_idx, period):
     """Pairs closer than re among the candidates: CSR (indptr, indices, r), r = |x_j - x_i| (minimum
