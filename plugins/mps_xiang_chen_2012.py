@@ -99,6 +99,29 @@ FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
 
 # ----------------------------------------------------------------------------- numba kernels
 
+@nb.njit(cache=True)
+def _stress(grad, mu, kind, transpose, zero_walls):
+    """tau_i = mu_i (G_i + G_i^T) (or mu_i G_i), (N, d, d) Pa, 0 on WALL rows with ``zero_walls``: the
+    same sums and products as NumPy's, in one pass with the 2D case unrolled."""
+    n, d = grad.shape[0], grad.shape[1]
+    tau = np.zeros((n, d, d))
+    for i in range(n):
+        if zero_walls and kind[i] == WALL:
+            continue
+        m = mu[i]
+        if d == 2 and transpose:
+            g01 = m * (grad[i, 0, 1] + grad[i, 1, 0])
+            tau[i, 0, 0] = m * (grad[i, 0, 0] + grad[i, 0, 0])
+            tau[i, 0, 1] = g01
+            tau[i, 1, 0] = m * (grad[i, 1, 0] + grad[i, 0, 1])
+            tau[i, 1, 1] = m * (grad[i, 1, 1] + grad[i, 1, 1])
+        else:
+            for a in range(d):
+                for b in range(d):
+                    tau[i, a, b] = m * (grad[i, a, b] + grad[i, b, a]) if transpose else m * grad[i, a, b]
+    return tau
+
+
 @nb.njit(cache=True, parallel=True)
 def _mps_weight(r, re):
     """w = re/r - 1 for 0 < r < re (eq. 4), else 0."""
@@ -291,11 +314,9 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def _stress_of(self, pairs, grad, mu, transpose: bool) -> np.ndarray:
         """:meth:`stress` from the velocity gradient G (one gradient serves both stresses of a step)."""
-        mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
-        tau = mu[:, None, None] * (grad + np.swapaxes(grad, 1, 2) if transpose else grad)
-        if self.params.wall_stress == "zero":
-            tau[pairs.kind == WALL] = 0.0
-        return np.ascontiguousarray(tau)
+        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],)))
+        return _stress(np.ascontiguousarray(grad, dtype=np.float64), mu, pairs.kind, bool(transpose),
+                       self.params.wall_stress == "zero")
 
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0
