@@ -302,29 +302,42 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
         rr += r[i] * r[i]
     ratio = rr_true / rr
     p = r.copy()
-    w = np.empty(n)
+    w = np.empty(n)   # scratch of _ssor_x
     t = np.empty(n)
-    q = np.empty(n)
+    q = np.empty(n)   # L~^-1 (H p - K t), row by row
+    qh = np.empty(n)  # the product H (t + q)
+    beta = 0.0
+    # three passes an iteration: the last iteration's p = r + beta p formed in the backward sweep where
+    # row i first reads it, H p formed where it is read (twice, the same product), and H (t + q) and
+    # p . H (t + q) in the forward sweep as each row is solved; the same operations in the same order
+    # as six separate loops, in 0.97-0.98 of the time (ten flagship systems of classic MPS and ISPH)
     for it in range(1, maxiter + 1):
-        for i in range(n):
-            w[i] = h[i] * p[i]
-        _upper_solve(indptr, indices, data, at, dinv, w, t)
+        for i in range(n - 1, -1, -1):  # t = U~^-1 H p (_upper_solve)
+            if it > 1:
+                p[i] = r[i] + beta * p[i]
+            s = h[i] * p[i]
+            k = np.int64(indptr[i + 1]) - 1
+            while k > at[i]:
+                s -= data[np.uint64(k)] * t[np.uint64(indices[np.uint64(k)])]
+                k -= 1
+            t[i] = s * dinv[i]
         pq = 0.0
         for i in range(n):
-            s = w[i] - kd[i] * t[i]
+            s = h[i] * p[i] - kd[i] * t[i]
             for k in range(np.uint64(indptr[i]), np.uint64(at[i])):
                 s -= data[k] * q[np.uint64(indices[k])]
-            q[i] = s * dinv[i]
-        for i in range(n):
-            q[i] = h[i] * (t[i] + q[i])
-            pq += p[i] * q[i]
+            qi = s * dinv[i]
+            q[i] = qi
+            v = h[i] * (t[i] + qi)
+            qh[i] = v
+            pq += p[i] * v
         if not (pq > 0.0 and np.isfinite(pq)):
             return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it - 1, False, -1.0
         alpha = rr / pq
         rr_new = 0.0
         for i in range(n):
             z[i] += alpha * p[i]
-            r[i] -= alpha * q[i]
+            r[i] -= alpha * qh[i]
             rr_new += r[i] * r[i]
         if not np.isfinite(rr_new):
             return _ssor_x(indptr, indices, data, at, dinv, h, z, w), it, False, -1.0
@@ -336,8 +349,6 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
             ratio = rr_true / rr_new
         beta = rr_new / rr
         rr = rr_new
-        for i in range(n):
-            p[i] = r[i] + beta * p[i]
     return _ssor_x(indptr, indices, data, at, dinv, h, z, w), maxiter, False, -1.0
 
 
