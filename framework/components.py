@@ -127,6 +127,28 @@ class OperatorSet(Component, ABC):
     def laplacian_coefficients(self, pairs: Pairs) -> np.ndarray:
         """c_k per pair k = (i, j) with <lap phi>_i = sum_j c_ij (phi_j - phi_i), 1/m^2; 0 where j is skipped."""
 
+    def laplacian_factors(self, pairs: Pairs) -> tuple[np.ndarray, float] | None:
+        """(a_k per pair, s) such that :meth:`laplacian_coefficients` is s a_k with every pair that has a
+        DUMMY end set to 0 (``mpsph.pairwise.skip_dummy(indptr, indices, kind, a, s)``, to the bit), or
+        None (the default) when the coefficients are not of that form. Given, :meth:`laplacian_matrix`
+        assembles from a_k directly instead of forming the masked coefficients in a pass of their own."""
+        return None
+
+    def laplacian_matrix(self, pairs: Pairs, row_of: np.ndarray, fixed: np.ndarray, diagonal: float):
+        """The SPD matrix of -<lap>, ``diagonal`` (1/m^2) added on the free rows, ``fixed`` rows identity
+        (:func:`mpsph.linalg.pairwise_matrix` of :meth:`laplacian_coefficients`; from
+        :meth:`laplacian_factors` when the set gives them: the same matrix. On the flagship's 4.1 l0
+        pairs the masked coefficients were a pass of 200 us a step over 131,000 pairs)."""
+        from .linalg import pairwise_matrix
+        from .state import DUMMY
+
+        factors = self.laplacian_factors(pairs)
+        if factors is None:
+            return pairwise_matrix(pairs.indptr, pairs.indices, self.laplacian_coefficients(pairs), row_of, fixed,
+                                   diagonal)
+        return pairwise_matrix(pairs.indptr, pairs.indices, factors[0], row_of, fixed, diagonal, scale=factors[1],
+                               skip=pairs.kind == DUMMY)
+
     @abstractmethod
     def pressure_gradient(self, pairs: Pairs, p: np.ndarray, rho: float) -> np.ndarray:
         """(1/rho) <grad p>_i, (N, d) m/s^2, in the form the method uses to move particles."""

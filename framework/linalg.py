@@ -544,12 +544,13 @@ class SPDSolver:
 
 
 @nb.njit(cache=True, inline="always")
-def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals):
+def _matrix_row(indptr, indices, coef, scale, col, i, row, pos, diag_extra, cols, vals):
     """Write row ``row`` of A (particle i, not fixed) from position pos on: -c_ij at column col[j] for
-    every neighbour j with a column (col[j] >= 0) and c_ij != 0, and the diagonal diag_extra + sum_j c_ij
-    where it belongs among them (with ascending neighbour indices, as the neighbour search gives them,
-    the row comes out sorted). Returns (the position after the row, the diagonal's position, whether
-    the row's columns ascend without the diagonal's among them: then the row is sorted and canonical)."""
+    every neighbour j with a column (col[j] >= 0) and c_ij = scale coef_k != 0, and the diagonal
+    diag_extra + sum_j c_ij where it belongs among them; a neighbour with col[j] = SKIPPED counts as
+    c_ij = 0 (with ascending neighbour indices, as the neighbour search gives them, the row comes out
+    sorted). Returns (the position after the row, the diagonal's position, whether the row's columns
+    ascend without the diagonal's among them: then the row is sorted and canonical)."""
     p = np.uint64(pos)  # write positions unsigned, as the pair loops' indices (mpsph.neighbours)
     at = p
     placed = False
@@ -557,11 +558,13 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
     last = -1
     ascending = True
     for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-        c = coef[k]
+        cj = col[np.uint64(indices[k])]
+        if cj == SKIPPED:
+            continue
+        c = scale * coef[k]
         if c == 0.0:
             continue
         diag += c
-        cj = col[np.uint64(indices[k])]
         if cj >= 0:
             ascending = ascending and cj > last and cj != row
             last = cj
@@ -579,22 +582,40 @@ def _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
     return np.int64(p), np.int64(at), ascending
 
 
+#: the column of a neighbour whose pairs count as c_ij = 0 in :func:`pairwise_matrix` (``skip``)
+SKIPPED = -2
+
+
 @nb.njit(cache=True)
-def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
-    """CSR arrays of A (see :func:`pairwise_matrix`). When the rows are numbered in particle order (as
-    every stage numbers them) in one pass into arrays of the largest size (pairs + rows), each
-    neighbour's column looked up once; otherwise by :func:`_pairwise_csr_any`. The same arrays to the
-    bit in 0.42 of the time (the flagship's 4.1 l0 pressure matrix, one thread, medians of 9)."""
-    n = indptr.shape[0] - 1
+def _columns(row_of, fixed, skip):
+    """(each particle's column: its row, -1 if it has none (not a row, or fixed), SKIPPED if ``skip``;
+    the number of rows; whether the rows are numbered 0, 1, ... in particle order; whether a skipped
+    particle has a row, which pairwise_matrix refuses)."""
+    n = row_of.shape[0]
+    col = np.empty(n, dtype=np.int64)
     m = 0
-    col = np.empty(n, dtype=np.int64)  # a particle's column, -1 if it has none (not a row, or fixed)
+    ordered = True
+    bad = False
     for i in range(n):
         r = row_of[i]
         if r >= 0:
-            if r != m:
-                return _pairwise_csr_any(indptr, indices, coef, row_of, fixed, diag_extra)
+            ordered = ordered and r == m
             m += 1
-        col[i] = r if (r >= 0 and not fixed[i]) else -1
+        if skip[i]:
+            col[i] = SKIPPED
+            bad = bad or r >= 0
+        else:
+            col[i] = r if (r >= 0 and not fixed[i]) else -1
+    return col, m, ordered, bad
+
+
+@nb.njit(cache=True)
+def _pairwise_csr(indptr, indices, coef, scale, row_of, fixed, col, m, diag_extra):
+    """CSR arrays of A (see :func:`pairwise_matrix`; ``col`` and ``m`` from :func:`_columns`) for rows
+    numbered in particle order (as every stage numbers them), in one pass into arrays of the largest
+    size (pairs + rows), each neighbour's column looked up once. The same arrays to the bit in 0.42 of
+    the time of the two passes (the flagship's 4.1 l0 pressure matrix, one thread, medians of 9)."""
+    n = indptr.shape[0] - 1
     size = indices.shape[0] + m
     rowptr = np.empty(m + 1, dtype=np.int32)
     cols = np.empty(size, dtype=np.int32)
@@ -613,23 +634,17 @@ def _pairwise_csr(indptr, indices, coef, row_of, fixed, diag_extra):
             diag_at[row] = pos
             pos += 1
         else:
-            pos, diag_at[row], ascending = _matrix_row(indptr, indices, coef, col, i, row, pos, diag_extra, cols, vals)
+            pos, diag_at[row], ascending = _matrix_row(indptr, indices, coef, scale, col, i, row, pos, diag_extra,
+                                                       cols, vals)
             unsorted += not ascending
         rowptr[row + 1] = pos
     return rowptr, cols[:pos], vals[:pos], diag_at, unsorted == 0
 
 
-def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
+def _pairwise_csr_two_pass(indptr, indices, coef, scale, row_of, fixed, col, m, diag_extra):
     """CSR arrays of A (see :func:`pairwise_matrix`) for rows numbered in any order: a counting pass and
     a filling pass, each over the rows in parallel in the parallel build."""
     n = indptr.shape[0] - 1
-    m = 0
-    col = np.empty(n, dtype=np.int64)  # as in _pairwise_csr
-    for i in range(n):
-        r = row_of[i]
-        if r >= 0:
-            m += 1
-        col[i] = r if (r >= 0 and not fixed[i]) else -1
     rowptr = np.zeros(m + 1, dtype=np.int32)
     for i in nb.prange(n):
         row = row_of[i]
@@ -638,7 +653,7 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
         cnt = 1
         if not fixed[i]:
             for k in range(indptr[i], indptr[i + 1]):
-                if coef[k] != 0.0 and col[indices[k]] >= 0:
+                if col[indices[k]] >= 0 and scale * coef[k] != 0.0:
                     cnt += 1
         rowptr[row + 1] = cnt
     for r in range(m):
@@ -656,7 +671,7 @@ def _pairwise_csr_two_pass(indptr, indices, coef, row_of, fixed, diag_extra):
             vals[rowptr[row]] = 1.0
             diag_at[row] = rowptr[row]
         else:
-            _, diag_at[row], ascending = _matrix_row(indptr, indices, coef, col, i, row, rowptr[row], diag_extra,
+            _, diag_at[row], ascending = _matrix_row(indptr, indices, coef, scale, col, i, row, rowptr[row], diag_extra,
                                                      cols, vals)
             unsorted += not ascending
     return rowptr, cols, vals, diag_at, unsorted == 0
@@ -668,10 +683,15 @@ _pairwise_csr_any = nb.njit(cache=True)(_renamed(_pairwise_csr_two_pass, "_pairw
 _pairwise_csr_parallel = nb.njit(cache=True, parallel=True)(_renamed(_pairwise_csr_two_pass, "_pairwise_csr_parallel"))
 
 
-def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp.csr_matrix:
+def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float, *, scale: float = 1.0,
+                    skip=None) -> sp.csr_matrix:
     """The SPD matrix of a pairwise-difference operator, sum_j c_ij (phi_j - phi_i), negated.
 
-    On the rows ``row_of[i] >= 0`` (numbered 0..m-1): A_ii = diagonal + sum_j c_ij and
+    c_ij = ``scale`` coef_k for pair k = (i, j), and 0 for a neighbour j with ``skip[j]`` (a boolean
+    mask; such particles must have no row): ``scale`` and ``skip`` let a caller give the weights of
+    its pairs as they are, instead of forming masked coefficients in a pass of their own (the same
+    matrix to the bit as from ``skip_dummy(indptr, indices, kind, coef, scale)`` with skip = kind ==
+    DUMMY). On the rows ``row_of[i] >= 0`` (numbered 0..m-1): A_ii = diagonal + sum_j c_ij and
     A_ij = -c_ij between free rows. A ``fixed`` row (a Dirichlet value, phi_i = 0) is an identity
     row and its column is dropped from the other rows, so A stays symmetric and keeps one size.
     Particles with ``row_of[i] < 0`` are left out; pairs with c_ij = 0 are skipped. The matrix is
@@ -687,8 +707,14 @@ def pairwise_matrix(indptr, indices, coef, row_of, fixed, diagonal: float) -> sp
     # pass on one thread against two passes on two, 0.49 against 0.66 ms (3,249 particles), 8.7 against
     # 8.9 ms (51,529), 16.7 against 17.5 ms (103,684) (medians, 17 December)
     parallel = nb.get_num_threads() > 2 and indices.shape[0] >= PARALLEL_NNZ
-    build = _pairwise_csr_parallel if parallel else _pairwise_csr
-    rowptr, cols, vals, diag_at, canonical = build(indptr, indices, coef, row_of, fixed, float(diagonal))
+    if skip is None:
+        skip = np.zeros(row_of.shape[0], dtype=np.bool_)
+    col, m, ordered, bad = _columns(row_of, fixed, skip)
+    if bad:
+        raise ValueError("pairwise_matrix: a particle in skip has a row (row_of >= 0); skipped particles have none")
+    build = _pairwise_csr_parallel if parallel else (_pairwise_csr if ordered else _pairwise_csr_any)
+    rowptr, cols, vals, diag_at, canonical = build(indptr, indices, coef, float(scale), row_of, fixed, col, m,
+                                                   float(diagonal))
     m = rowptr.shape[0] - 1
     A = sp.csr_matrix((vals, cols, rowptr), shape=(m, m))
     if canonical:

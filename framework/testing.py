@@ -36,7 +36,9 @@ What the checks claim, and why the tolerances are what they are:
   round-off): results do not depend on the particle order, on a translation, nor (rotated
   back) on a rotation, to 1e-9 of their scale; ``laplacian_coefficients`` are symmetric
   (c_ij = c_ji, the pressure matrix is symmetric) and its Dirichlet system is solved to the
-  residual asked for; with ``OperatorSet.conserves_momentum`` the pressure and viscous
+  residual asked for; with wall and dummy particles ``laplacian_matrix`` is the matrix of
+  ``laplacian_coefficients`` to the bit (and ``laplacian_factors``, where given, those
+  coefficients before the dummy mask); with ``OperatorSet.conserves_momentum`` the pressure and viscous
   accelerations of equal masses sum to zero (1e-10 of the sum of their magnitudes).
 - rheologies: mu positive and finite from |gamma| = 0 to 1e9 1/s and at most ``max_viscosity``;
   optionally shear-thinning (non-increasing), bounded, a yield stress (mu |gamma| >= tau past the
@@ -58,8 +60,9 @@ from .components import Kernel, OperatorSet, Rheology
 from .lattice_constants import lattice_offsets
 from .linalg import SPDSolver, pairwise_matrix
 from .neighbours import NeighbourSearch
+from .pairwise import skip_dummy
 from .simulation import threads_for
-from .state import FLUID, Pairs
+from .state import DUMMY, FLUID, WALL, Pairs
 
 settings.register_profile("mpsph-ci", max_examples=15, deadline=None, phases=[Phase.explicit, Phase.generate],
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -497,6 +500,23 @@ def check_operator_set(operators: OperatorSet, kernel: Kernel, dims: Sequence[in
             res = SPDSolver("jacobi", rtol=1e-10, maxiter=5000).solve(A, b)
             resid = np.linalg.norm(A @ res.x - b) / (np.linalg.norm(b) + 1e-300)
             _require(resid <= 1e-9, operators, "the pressure matrix's solve meets rtol = 1e-10", case, resid, 1e-9)
+            # with dummy particles: laplacian_matrix is the matrix of laplacian_coefficients to the bit (built
+            # from laplacian_factors where the set gives them, which must then be the coefficients unmasked)
+            kind = rng.choice(np.array([FLUID, WALL, DUMMY], np.int8), n, p=[0.6, 0.2, 0.2])
+            walled = make_pairs(x, re, kernel, kind)
+            c = ops.laplacian_coefficients(walled)
+            factors = ops.laplacian_factors(walled)
+            if factors is not None:
+                same = np.array_equal(skip_dummy(walled.indptr, walled.indices, walled.kind, *factors), c)
+                _require(same, operators, "laplacian_factors are laplacian_coefficients before the dummy mask",
+                         case, 0.0 if same else 1.0, 0.0)
+            row_of = np.full(n, -1, dtype=np.int64)
+            row_of[kind != DUMMY] = np.arange(int(np.sum(kind != DUMMY)))
+            want = pairwise_matrix(walled.indptr, walled.indices, c, row_of, fixed, 0.0)
+            got = ops.laplacian_matrix(walled, row_of, fixed, 0.0)
+            same = all(np.array_equal(getattr(got, a), getattr(want, a)) for a in ("indptr", "indices", "data"))
+            _require(same, operators, "laplacian_matrix is the matrix of laplacian_coefficients", case,
+                     0.0 if same else 1.0, 0.0)
             if operators.conserves_momentum:
                 p, u, mu = rng.uniform(0, 1e3, n), rng.normal(size=(n, dim)), rng.uniform(0.5, 2.0, n)
                 for name, a in (("pressure_gradient", ops.pressure_gradient(pairs, p, 1000.0)),

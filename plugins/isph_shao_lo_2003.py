@@ -63,7 +63,7 @@ from scipy.spatial import cKDTree
 import mpsph
 from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
-from mpsph.linalg import SPDSolver, pairwise_matrix
+from mpsph.linalg import SPDSolver
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
                             separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.viscous_limits import free_patch_limit
@@ -255,7 +255,11 @@ class SPHOperators(mpsph.OperatorSet):
 
     def laplacian_coefficients(self, pairs):
         """c_ij = 8 n0/(n_i + n_j)^2 (-r W')/(r^2 + eta^2), 1/m^2: rho0 div((1/rho) grad phi) = sum_j c_ij (phi_j - phi_i)."""
-        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._weights(pairs, False))
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, *self.laplacian_factors(pairs))
+
+    def laplacian_factors(self, pairs):
+        """(c_ij of the Shao-Lo Laplacian, 1): its coefficients before the dummy mask."""
+        return self._weights(pairs, False), 1.0
 
     def laplacian(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
@@ -415,7 +419,7 @@ class ISPHPressure(mpsph.PressureSolver):
         row_of = np.full(st.n, -1, dtype=np.int64)
         row_of[rows] = np.arange(int(rows.sum()))
         with ctx.timer("pressure_assembly"):
-            A = pairwise_matrix(pairs.indptr, pairs.indices, ops.laplacian_coefficients(pairs), row_of, st.surface, 0.0)
+            A = ops.laplacian_matrix(pairs, row_of, st.surface, 0.0)
             rhs = np.where(st.surface, 0.0, -rho * b)[rows]  # A = -rho0 div(1/rho grad): A p = -rho0 b
             closed = not st.surface[rows].any()
             if closed:  # no Dirichlet row: p is defined up to a constant

@@ -63,7 +63,7 @@ from mpsph.collision import CollisionParams, collide
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants
-from mpsph.linalg import SPDSolver, pairwise_matrix
+from mpsph.linalg import SPDSolver
 
 DUMMY = mpsph.DUMMY
 
@@ -204,7 +204,11 @@ class MPSOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, pairs.w, self._laplacian_coef(pairs.re))
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, *self.laplacian_factors(pairs))
+
+    def laplacian_factors(self, pairs):
+        """(w_ij, 2d/(lambda n0)): the Laplacian's coefficients before the dummy mask."""
+        return pairs.w, self._laplacian_coef(pairs.re)
 
     def pressure_gradient(self, pairs, p, rho):
         n0 = self.constants(pairs.re)[0]
@@ -326,10 +330,8 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         rows = st.kind != DUMMY
         row_of = np.full(st.n, -1, dtype=np.int64)
         row_of[rows] = np.arange(int(rows.sum()))
-        coef = ops.laplacian_coefficients(lap_pairs)
         with ctx.timer("pressure_assembly"):
-            A = pairwise_matrix(lap_pairs.indptr, lap_pairs.indices, coef, row_of, st.surface,
-                                rho * prm.compressibility / dt**2)
+            A = ops.laplacian_matrix(lap_pairs, row_of, st.surface, rho * prm.compressibility / dt**2)
             m = A.shape[0]
             rhs = np.where(st.surface, 0.0, -b)[rows]  # A p = -b: A is the negated Laplacian
             closed = not st.surface[rows].any()

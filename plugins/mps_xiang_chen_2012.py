@@ -296,8 +296,11 @@ class XiangChenOperators(mpsph.OperatorSet):
         return out.reshape(phi.shape)
 
     def laplacian_coefficients(self, pairs):
-        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, self._pair_weight(pairs),
-                          self._laplacian_coef(pairs.re))
+        return skip_dummy(pairs.indptr, pairs.indices, pairs.kind, *self.laplacian_factors(pairs))
+
+    def laplacian_factors(self, pairs):
+        """(w_ij of the pair weight, 2d/(lambda n0)): the Laplacian's coefficients before the dummy mask."""
+        return self._pair_weight(pairs), self._laplacian_coef(pairs.re)
 
     def pressure_gradient(self, pairs, p, rho):
         p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 1))

@@ -335,24 +335,30 @@ def test_amg_parallel_matches_serial_bitwise():
     assert np.array_equal(serial[0], parallel[0])
 
 
-@pytest.mark.parametrize("order", ["particle", "shuffled"])
-def test_pairwise_matrix_is_its_definition(order):
-    """A_ii = diagonal + sum_j c_ij, A_ij = -c_ij between free rows, identity rows where fixed, particles
-    without a row left out, c = 0 pairs skipped: against a dense build from that definition, with rows
-    numbered in particle order (the one-pass assembly) and shuffled (the two-pass one)."""
+def _random_pairs(rng, n: int, side: float):
+    """(indptr, neighbours, MPS weights 1.5/r - 1) of the pairs within 1.5 of n random points in a square
+    of that side, rows sorted."""
     from scipy.spatial import cKDTree
 
-    rng = np.random.default_rng(7)
-    n = 150
-    x = rng.uniform(0.0, 6.0, (n, 2))
+    x = rng.uniform(0.0, side, (n, 2))
     tree_pairs = cKDTree(x).query_pairs(1.5, output_type="ndarray")
     i = np.concatenate([tree_pairs[:, 0], tree_pairs[:, 1]])
     j = np.concatenate([tree_pairs[:, 1], tree_pairs[:, 0]])
     o = np.lexsort((j, i))
     i, j = i[o], j[o]
-    c = 1.5 / np.linalg.norm(x[i] - x[j], axis=1) - 1.0
-    c[rng.random(c.size) < 0.1] = 0.0
     indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=n))])
+    return indptr, j, 1.5 / np.linalg.norm(x[i] - x[j], axis=1) - 1.0
+
+
+@pytest.mark.parametrize("order", ["particle", "shuffled"])
+def test_pairwise_matrix_is_its_definition(order):
+    """A_ii = diagonal + sum_j c_ij, A_ij = -c_ij between free rows, identity rows where fixed, particles
+    without a row left out, c = 0 pairs skipped: against a dense build from that definition, with rows
+    numbered in particle order (the one-pass assembly) and shuffled (the two-pass one)."""
+    rng = np.random.default_rng(7)
+    n = 150
+    indptr, j, c = _random_pairs(rng, n, 6.0)
+    c[rng.random(c.size) < 0.1] = 0.0
     has_row = rng.random(n) < 0.9
     fixed = rng.random(n) < 0.15
     row_of = np.full(n, -1, dtype=np.int64)
@@ -369,8 +375,11 @@ def test_pairwise_matrix_is_its_definition(order):
     else:
         assert not hasattr(M, "diagonal_at")
     # the parallel two-pass build (taken on several threads for large systems) gives the same arrays
-    one = linalg._pairwise_csr(indptr, j, c, row_of, fixed, 0.25)
-    for a, b in zip(one, linalg._pairwise_csr_parallel(indptr, j, c, row_of, fixed, 0.25)):
+    col, m, ordered, _ = linalg._columns(row_of, fixed, np.zeros(n, dtype=bool))
+    assert ordered == (order == "particle")
+    serial = linalg._pairwise_csr if ordered else linalg._pairwise_csr_any
+    one = serial(indptr, j, c, 1.0, row_of, fixed, col, m, 0.25)
+    for a, b in zip(one, linalg._pairwise_csr_parallel(indptr, j, c, 1.0, row_of, fixed, col, m, 0.25)):
         np.testing.assert_array_equal(a, b)
     want = np.zeros((rows.size, rows.size))
     for a in rows:
@@ -385,6 +394,35 @@ def test_pairwise_matrix_is_its_definition(order):
             if has_row[b] and not fixed[b] and c[k] != 0.0:
                 want[ra, row_of[b]] -= c[k]
     np.testing.assert_allclose(A, want, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("order", ["particle", "shuffled"])
+def test_pairwise_matrix_scales_and_skips_as_the_dummy_mask(order):
+    """pairwise_matrix(coef, scale=s, skip=kind == DUMMY) is the matrix of skip_dummy(coef, s) to the bit
+    (the pressure solvers give their weights as they are: mpsph.OperatorSet.laplacian_matrix), on one
+    thread and in the two-pass build; a skipped particle with a row is refused."""
+    from mpsph.pairwise import skip_dummy
+
+    rng = np.random.default_rng(11)
+    n = 200
+    indptr, j, w = _random_pairs(rng, n, 7.0)
+    w[rng.random(w.size) < 0.05] = 0.0
+    kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), n, p=[0.6, 0.2, 0.2])
+    fixed = rng.random(n) < 0.15
+    rows = np.flatnonzero(kind != 2)
+    row_of = np.full(n, -1, dtype=np.int64)
+    row_of[rows] = np.arange(rows.size) if order == "particle" else rng.permutation(rows.size)
+    scale = 0.7310585786300049
+    want = linalg.pairwise_matrix(indptr, j, skip_dummy(indptr, j, kind, w, scale), row_of, fixed, 0.25)
+    got = linalg.pairwise_matrix(indptr, j, w, row_of, fixed, 0.25, scale=scale, skip=kind == 2)
+    for name in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    col, m, _, _ = linalg._columns(row_of, fixed, kind == 2)
+    for a, b in zip(linalg._pairwise_csr_any(indptr, j, w, scale, row_of, fixed, col, m, 0.25),
+                    linalg._pairwise_csr_parallel(indptr, j, w, scale, row_of, fixed, col, m, 0.25)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="skip has a row"):
+        linalg.pairwise_matrix(indptr, j, w, row_of, fixed, 0.25, skip=kind != 0)
 
 
 def test_diagonal_of_checks_the_recorded_positions():

@@ -152,6 +152,19 @@ class LeakyMomentum(SPHOperators):
         return self.gradient(pairs, p) / rho
 
 
+class StaleFactors(MPSOperators):
+    """MPS whose Laplacian coefficients halve every pair with a WALL end (symmetric, and nothing changes on
+    the all-fluid lattices), while the inherited laplacian_factors still give the unchanged ones: the
+    pressure matrix built from them would not be the set's Laplacian."""
+
+    name = "stale_factors"
+
+    def laplacian_coefficients(self, pairs):
+        c = super().laplacian_coefficients(pairs)
+        wall = (pairs.kind[pairs.rows()] == mpsph.WALL) | (pairs.kind[pairs.indices] == mpsph.WALL)
+        return np.where(wall, 0.5 * c, c)
+
+
 class NonVanishingWeight(MPSWeight):
     """w = re/r, the MPS weight without its - 1: it does not vanish at the support radius (w(re) = 1)."""
 
@@ -198,6 +211,11 @@ def test_a_dependence_on_the_particle_order_is_caught():
 def test_a_false_claim_of_momentum_conservation_is_caught():
     with pytest.raises(PropertyViolation, match="pressure_gradient conserves momentum"):
         check_operator_set(LeakyMomentum(), CubicSpline())
+
+
+def test_laplacian_factors_that_are_not_the_coefficients_are_caught():
+    with pytest.raises(PropertyViolation, match="laplacian_factors are laplacian_coefficients before the dummy mask"):
+        check_operator_set(StaleFactors(), MPSWeight(), dims=(2,))
 
 
 def test_a_weight_that_jumps_at_the_support_is_caught_on_jittered_lattices():
