@@ -250,6 +250,21 @@ class PressureSolver(Component, ABC):
     @abstractmethod
     def solve(self, ctx: StepContext) -> SolveInfo: ...
 
+    def unknowns(self, kind: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(mask of the particles with an unknown pressure: all but DUMMY ones; each particle's row, -1 for a
+        dummy), rows numbered in particle order; made once and kept while ``kind`` is the same array (a
+        run's kinds do not change: 54 us a step in a flagship run, formed every step)."""
+        from .state import DUMMY
+
+        kept = getattr(self, "_unknowns", None)
+        if kept is None or kept[0] is not kind:
+            rows = kind != DUMMY
+            row_of = np.full(kind.shape[0], -1, dtype=np.int64)
+            row_of[rows] = np.arange(int(rows.sum()))
+            rows.flags.writeable = row_of.flags.writeable = False
+            kept = self._unknowns = (kind, rows, row_of)
+        return kept[1], kept[2]
+
 
 class Scene(Component, ABC):
     """Initial particles, walls, gravity and domain of a case, at a given particle spacing."""

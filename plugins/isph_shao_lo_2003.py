@@ -415,9 +415,7 @@ class ISPHPressure(mpsph.PressureSolver):
             b += prm.relaxation * (1.0 - ops.number_density(pairs) / ops.reference_density(pairs.re)) / dt**2
         if prm.source in ("divergence_free", "mixed"):
             b += ops.divergence(pairs, st.u) / dt
-        rows = st.kind != DUMMY
-        row_of = np.full(st.n, -1, dtype=np.int64)
-        row_of[rows] = np.arange(int(rows.sum()))
+        rows, row_of = self.unknowns(st.kind)
         with ctx.timer("pressure_assembly"):
             A = ops.laplacian_matrix(pairs, row_of, st.surface, 0.0)
             rhs = np.where(st.surface, 0.0, -rho * b)[rows]  # A = -rho0 div(1/rho grad): A p = -rho0 b

@@ -65,8 +65,6 @@ from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_
 from mpsph.lattice_constants import lattice_constants
 from mpsph.linalg import SPDSolver
 
-DUMMY = mpsph.DUMMY
-
 
 @nb.njit(cache=True, parallel=True)
 def _mps_weight(r, re):
@@ -327,9 +325,7 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         lap_pairs = ctx.pairs("pressure")
         if prm.source == "mixed":
             b += rho / dt * ops.divergence(lap_pairs, st.u)
-        rows = st.kind != DUMMY
-        row_of = np.full(st.n, -1, dtype=np.int64)
-        row_of[rows] = np.arange(int(rows.sum()))
+        rows, row_of = self.unknowns(st.kind)
         with ctx.timer("pressure_assembly"):
             A = ops.laplacian_matrix(lap_pairs, row_of, st.surface, rho * prm.compressibility / dt**2)
             m = A.shape[0]
