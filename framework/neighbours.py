@@ -355,7 +355,7 @@ def separations(indptr, indices, x, period):
 
 
 @nb.njit(cache=True, parallel=True)
-def _max_displacement2(x, x_ref):
+def _max_displacement2_parallel(x, x_ref):
     n, d = x.shape
     best = np.zeros(n)
     for i in nb.prange(n):
@@ -365,6 +365,30 @@ def _max_displacement2(x, x_ref):
             s += dx * dx
         best[i] = s if s <= np.inf else np.inf  # a non-finite position: inf (so the lists are rebuilt)
     return best.max() if n else 0.0
+
+
+@nb.njit(cache=True)
+def _max_displacement2_serial(x, x_ref):
+    """:func:`_max_displacement2_parallel` in one pass without the array of the rows' values."""
+    n, d = x.shape
+    best = 0.0
+    for i in range(n):
+        s = 0.0
+        for a in range(d):
+            dx = x[i, a] - x_ref[i, a]
+            s += dx * dx
+        best = max(best, s if s <= np.inf else np.inf)
+    return best
+
+
+def _max_displacement2(x, x_ref) -> float:
+    """The largest squared displacement |x_i - x_ref_i|^2 (m^2), inf if a position is not finite: the
+    serial pass on one thread (a step checks three or four times; 16 us each inside a flagship run
+    with the parallel build on one thread, which starts its loop through numba's threading layer and
+    fills an array to take its maximum)."""
+    if nb.get_num_threads() == 1:
+        return _max_displacement2_serial(x, x_ref)
+    return _max_displacement2_parallel(x, x_ref)
 
 
 def _periods(period, origin, d):
