@@ -266,6 +266,28 @@ class MPSOperators(mpsph.OperatorSet):
 # ----------------------------------------------------------------------------- pressure solve
 
 @nb.njit(cache=True)
+def _right_hand_side(n_star, n0, c_density, div, c_div, mixed, surface, row_of, m):
+    """(-b on the m rows, 0 on free-surface ones; how many rows are free-surface ones) for the source
+    b_i = c_density (n*_i - n0) / n0 (+ c_div <div u*>_i when ``mixed``): NumPy's operations on the
+    same numbers in one pass (the source, the mask and the gather took 62 us of a flagship step)."""
+    rhs = np.empty(m)
+    dirichlet = 0
+    for i in range(row_of.shape[0]):
+        r = row_of[i]
+        if r < 0:
+            continue
+        if surface[i]:
+            rhs[r] = 0.0
+            dirichlet += 1
+            continue
+        b = c_density * (n_star[i] - n0) / n0
+        if mixed:
+            b = b + c_div * div[i]
+        rhs[r] = -b
+    return rhs, dirichlet
+
+
+@nb.njit(cache=True)
 def _correct(x, u, acc, kind, dt):
     """On FLUID particles, in place: du = -dt acc, u += du, x += dt du (the correction)."""
     for i in range(x.shape[0]):
@@ -321,16 +343,17 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         src_pairs = ctx.pairs(prm.source_radius)
         n_star = ops.number_density(src_pairs)
         n0 = ops.reference_density(src_pairs.re)
-        b = -prm.relaxation * rho / dt**2 * (n_star - n0) / n0
         lap_pairs = ctx.pairs("pressure")
-        if prm.source == "mixed":
-            b += rho / dt * ops.divergence(lap_pairs, st.u)
+        mixed = prm.source == "mixed"
+        div = ops.divergence(lap_pairs, st.u) if mixed else n_star
         rows, row_of = self.unknowns(st.kind)
         with ctx.timer("pressure_assembly"):
             A = ops.laplacian_matrix(lap_pairs, row_of, st.surface, rho * prm.compressibility / dt**2)
             m = A.shape[0]
-            rhs = np.where(st.surface, 0.0, -b)[rows]  # A p = -b: A is the negated Laplacian
-            closed = not st.surface[rows].any()
+            # A p = -b (A is the negated Laplacian), 0 on the free-surface rows
+            rhs, dirichlet = _right_hand_side(n_star, n0, -prm.relaxation * rho / dt**2, div, rho / dt, mixed,
+                                              st.surface, row_of, m)
+            closed = dirichlet == 0
             if closed:  # no Dirichlet row: p is defined up to a constant; make the system consistent
                 rhs -= rhs.mean()
         with ctx.timer("pressure_solve"):

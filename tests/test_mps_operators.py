@@ -480,3 +480,30 @@ def test_pairs_cached_computes_once_per_pair_list_and_views_share_it():
     n = ops.number_density(pairs)
     rows = [sum(pairs.w[a:b], 0.0) for a, b in zip(pairs.indptr[:-1], pairs.indptr[1:])]  # in order, as row_sums
     assert ops.number_density(pairs) is n and np.array_equal(n, rows)
+
+
+@pytest.mark.parametrize("mixed", [True, False])
+@pytest.mark.parametrize("surface_share", [0.3, 0.0])
+def test_the_pressure_right_hand_side_is_the_numpy_expression(mixed, surface_share):
+    """mps_ppe's one-pass right-hand side is -b on the non-dummy rows and 0 on the free-surface ones, to the
+    bit, for the source b = c (n* - n0)/n0 (+ (rho/dt) div u* when mixed), with and without Dirichlet rows
+    (a closed domain: none)."""
+    from mpsph_plugins.mps_koshizuka_oka_1996 import _right_hand_side
+
+    rng = np.random.default_rng(3)
+    n, n0, rho, dt, relaxation = 500, 6.5, 1200.0, 1e-4, 0.01
+    n_star = n0 * rng.uniform(0.3, 1.2, n)
+    div = rng.normal(0.0, 5.0, n)
+    kind = rng.choice(np.array([FLUID, WALL, DUMMY], np.int8), n, p=[0.6, 0.2, 0.2])
+    surface = rng.random(n) < surface_share
+    rows = kind != DUMMY
+    row_of = np.full(n, -1, dtype=np.int64)
+    row_of[rows] = np.arange(int(rows.sum()))
+    b = -relaxation * rho / dt**2 * (n_star - n0) / n0  # the solver's NumPy form before the one-pass kernel
+    if mixed:
+        b += rho / dt * div
+    want = np.where(surface, 0.0, -b)[rows]
+    got, dirichlet = _right_hand_side(n_star, n0, -relaxation * rho / dt**2, div, rho / dt, mixed, surface, row_of,
+                                      int(rows.sum()))
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    assert dirichlet == int(surface[rows].sum())
