@@ -359,6 +359,30 @@ class SPHOperators(mpsph.OperatorSet):
 
 # ----------------------------------------------------------------------------- pressure
 
+@nb.njit(cache=True)
+def _right_hand_side(n, n0, relaxation, dt2, density, div, dt, divergence, neg_rho, surface, row_of, m):
+    """(-rho0 b on the m rows, 0 on free-surface ones; how many rows are free-surface ones) for the source
+    b_i = relaxation (1 - n_i/n0)/dt^2 (``density``) + <div u*>_i/dt (``divergence``), summed from 0 as
+    NumPy summed it: the same numbers in one pass."""
+    rhs = np.empty(m)
+    dirichlet = 0
+    for i in range(row_of.shape[0]):
+        r = row_of[i]
+        if r < 0:
+            continue
+        if surface[i]:
+            rhs[r] = 0.0
+            dirichlet += 1
+            continue
+        b = 0.0
+        if density:
+            b = b + relaxation * (1.0 - n[i] / n0) / dt2
+        if divergence:
+            b = b + div[i] / dt
+        rhs[r] = neg_rho * b
+    return rhs, dirichlet
+
+
 class ISPHPressure(mpsph.PressureSolver):
     """The ISPH projection of Shao & Lo 2003 (module docstring): PPE, correction, position update."""
 
@@ -410,16 +434,17 @@ class ISPHPressure(mpsph.PressureSolver):
         prm, st, ops = self.params, ctx.state, ctx.operators
         rho, dt = ctx.rho, ctx.dt
         pairs = ctx.pairs("pressure")
-        b = np.zeros(st.n)
-        if prm.source in ("density_invariant", "mixed"):
-            b += prm.relaxation * (1.0 - ops.number_density(pairs) / ops.reference_density(pairs.re)) / dt**2
-        if prm.source in ("divergence_free", "mixed"):
-            b += ops.divergence(pairs, st.u) / dt
+        density = prm.source in ("density_invariant", "mixed")
+        divergence = prm.source in ("divergence_free", "mixed")
+        n = ops.number_density(pairs) if density else st.p
+        div = ops.divergence(pairs, st.u) if divergence else st.p
         rows, row_of = self.unknowns(st.kind)
         with ctx.timer("pressure_assembly"):
             A = ops.laplacian_matrix(pairs, row_of, st.surface, 0.0)
-            rhs = np.where(st.surface, 0.0, -rho * b)[rows]  # A = -rho0 div(1/rho grad): A p = -rho0 b
-            closed = not st.surface[rows].any()
+            # A = -rho0 div(1/rho grad): A p = -rho0 b, 0 on the free-surface rows
+            rhs, dirichlet = _right_hand_side(n, ops.reference_density(pairs.re), prm.relaxation, dt**2, density, div,
+                                              dt, divergence, -rho, st.surface, row_of, int(A.shape[0]))
+            closed = dirichlet == 0
             if closed:  # no Dirichlet row: p is defined up to a constant
                 rhs -= rhs.mean()
         with ctx.timer("pressure_solve"):

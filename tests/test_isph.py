@@ -277,3 +277,33 @@ def test_the_2d_symmetric_divergence_is_the_general_one(seed):
         np.testing.assert_array_equal(
             _symmetric_divergence_22(one, indptr, indices, x, np.zeros(2), r, dw, kind, inv_n2, t, 0.7, with_dummies),
             _symmetric_divergence(one, indptr, indices, x, np.zeros(2), r, dw, kind, inv_n2, t, 0.7, with_dummies))
+
+
+@pytest.mark.parametrize("source", ["divergence_free", "density_invariant", "mixed"])
+@pytest.mark.parametrize("surface_share", [0.3, 0.0])
+def test_the_isph_right_hand_side_is_the_numpy_expression(source, surface_share):
+    """isph_ppe's one-pass right-hand side is -rho0 b on the non-dummy rows and 0 on the free-surface ones,
+    to the bit, for each source (b summed from 0 as the NumPy form summed it), with and without
+    Dirichlet rows."""
+    from mpsph_plugins.isph_shao_lo_2003 import _right_hand_side
+
+    rng = np.random.default_rng(5)
+    n, n0, rho, dt, relaxation = 400, 1.1e4, 1200.0, 1e-4, 0.3
+    dens = n0 * rng.uniform(0.5, 1.1, n)
+    div = rng.normal(0.0, 5.0, n)
+    kind = rng.choice(np.array([mpsph.FLUID, mpsph.WALL, mpsph.DUMMY], np.int8), n, p=[0.6, 0.2, 0.2])
+    surface = rng.random(n) < surface_share
+    rows = kind != mpsph.DUMMY
+    row_of = np.full(n, -1, dtype=np.int64)
+    row_of[rows] = np.arange(int(rows.sum()))
+    density, divergence = source in ("density_invariant", "mixed"), source in ("divergence_free", "mixed")
+    b = np.zeros(n)  # the solver's NumPy form before the one-pass kernel
+    if density:
+        b += relaxation * (1.0 - dens / n0) / dt**2
+    if divergence:
+        b += div / dt
+    want = np.where(surface, 0.0, -rho * b)[rows]
+    got, dirichlet = _right_hand_side(dens, n0, relaxation, dt**2, density, div, dt, divergence, -rho, surface,
+                                      row_of, int(rows.sum()))
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    assert dirichlet == int(surface[rows].sum())
