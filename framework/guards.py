@@ -406,15 +406,16 @@ class Guards:
     def _density_check(self) -> None:
         pairs, ratio = self._number_density()
         self._ratio = ratio
-        r = ratio[self.fluid]
-        if r.size == 0:
+        if self.n_fluid == 0:
             return
-        fluid = np.flatnonzero(self.fluid)
         high, median = _high_and_median(ratio, self.fluid)
         if not np.isfinite(high):  # NumPy's median of values with a NaN is NaN
+            r = ratio[self.fluid]
             high, median = float(r.max()), float(np.median(r))
         self._note("density_high", high)
         self._note("density_low", -median)  # the smallest median, stored negated as a maximum
+        if high > self.settings.density_high or median < self.settings.density_low:
+            r, fluid = ratio[self.fluid], np.flatnonzero(self.fluid)  # only to name the particles at fault
         if high > self.settings.density_high:
             over = r > self.settings.density_high
             self._stop("number density blow-up", fluid[over][np.argsort(-r[over])],
