@@ -14,12 +14,29 @@ regularised Bingham law it has no plug: the stress mu |gamma| keeps falling towa
 """
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from pydantic import model_validator
 
 import mpsph
 
 _DIRECT = ("mu_0", "mu_inf", "K", "m")
+
+
+@nb.njit(cache=True)
+def _cross_linear(g, K, mu_inf, d_mu, mu_0):
+    """:meth:`Cross.viscosity` for m = 1 (Pa s): NumPy's operations on the same numbers in one pass
+    (mu_inf + d_mu / (1 + K |gamma|), clipped to [mu_inf, mu_0]; NaN stays NaN): 58.4 against 13.8 us
+    a step for the flagship's 3,256 particles inside a run (traditional_mps, t = 0.3 s, alternating steps)."""
+    mu = np.empty(g.shape[0])
+    for i in range(g.shape[0]):
+        v = mu_inf + d_mu / (1.0 + K * abs(g[i]))
+        if v < mu_inf:
+            v = mu_inf
+        if v > mu_0:
+            v = mu_0
+        mu[i] = v
+    return mu
 _BINGHAM = ("bingham_viscosity", "bingham_yield_stress")
 
 
@@ -104,7 +121,10 @@ class Cross(mpsph.Rheology):
         return self.params.effective()
 
     def viscosity(self, shear_rate):
-        g = np.abs(np.asarray(shear_rate, dtype=float))
+        g = np.asarray(shear_rate, dtype=float)
+        if self.m == 1.0 and g.ndim == 1:  # the seed's m: (K |gamma|)^1 = K |gamma| exactly, one numba pass
+            return _cross_linear(np.ascontiguousarray(g), self.K, self.mu_inf, self.mu_0 - self.mu_inf, self.mu_0)
+        g = np.abs(g)
         with np.errstate(over="ignore"):  # (K |gamma|)^m = inf is fine: mu -> mu_inf
             thinning = np.power(self.K * g, self.m)
         mu = self.mu_inf + (self.mu_0 - self.mu_inf) / (1.0 + thinning)

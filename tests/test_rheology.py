@@ -274,3 +274,20 @@ def test_shear_rate_magnitude_is_the_second_invariant_of_gamma(seed, dim):
     shear = np.zeros((1, dim, dim))
     shear[0, 1, 0] = -3.5  # d u_x / d y = -3.5 1/s (grad u[a, b] = d u_b / d x_a)
     assert shear_rate_magnitude(shear)[0] == 3.5
+
+
+def test_cross_with_m_1_is_the_numpy_formula_to_the_bit():
+    """Cross.viscosity's one-pass path for m = 1 (the seed's) gives NumPy's numbers: mu_inf + (mu_0 - mu_inf) /
+    (1 + (K |gamma|)^1), clipped to [mu_inf, mu_0], at rest, on both branches, at overflow and for NaN."""
+    from mpsph_plugins.rheology_cross import Cross
+
+    law = Cross(bingham_viscosity=0.07, bingham_yield_stress=25.0)
+    rng = np.random.default_rng(1)
+    g = np.concatenate([np.abs(rng.normal(0, 30, 3000)), rng.lognormal(0, 6, 250),
+                        [0.0, -0.0, np.inf, np.nan, -3.0, 1e308]])
+    with np.errstate(over="ignore"):
+        want = np.clip(law.mu_inf + (law.mu_0 - law.mu_inf) / (1.0 + np.power(law.K * np.abs(g), 1.0)),
+                       law.mu_inf, law.mu_0)
+    assert np.array_equal(law.viscosity(g), want, equal_nan=True)
+    # a scalar takes the NumPy path: the same value
+    assert law.viscosity(0.5) == law.viscosity(np.array([0.5]))[0]
