@@ -120,6 +120,28 @@ def _inverse_diagonal(indptr, indices, data):
 
 
 @nb.njit(cache=True)
+def _scatter_rows(x, row_of, shift, clip):
+    n = row_of.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        r = row_of[i]
+        v = 0.0
+        if r >= 0:
+            v = x[r] - shift
+        if clip and not (v > 0.0 or v != v):  # NumPy's maximum(v, 0): NaN kept, -0 and 0 give +0
+            v = 0.0
+        out[i] = v
+    return out
+
+
+def scatter_rows(x: np.ndarray, row_of: np.ndarray, shift: float = 0.0, clip: bool = False) -> np.ndarray:
+    """The solution x of a system on rows back on the particles: x[row_of[i]] - shift where row_of[i] >= 0,
+    0 elsewhere, and with ``clip`` no value below 0 (NumPy's ``maximum(., 0)``: NaN kept). The same
+    numbers as ``p = zeros(n); p[rows] = x; p[rows] -= shift; maximum(p, 0, out=p)`` in one pass."""
+    return _scatter_rows(np.ascontiguousarray(x, dtype=np.float64), row_of, float(shift), bool(clip))
+
+
+@nb.njit(cache=True)
 def _recorded_diagonal(indptr, indices, data, at):
     """(1 / diag(A), whether ``at`` holds every row's diagonal position and the diagonal is > 0): the
     positions :func:`pairwise_matrix` recorded, checked in one pass over the rows."""

@@ -63,7 +63,7 @@ from scipy.spatial import cKDTree
 import mpsph
 from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
-from mpsph.linalg import SPDSolver
+from mpsph.linalg import SPDSolver, scatter_rows
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
                             separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.viscous_limits import free_patch_limit
@@ -449,12 +449,7 @@ class ISPHPressure(mpsph.PressureSolver):
                 rhs -= rhs.mean()
         with ctx.timer("pressure_solve"):
             res = self._solver.solve(A, rhs)
-        p = np.zeros(st.n)
-        p[rows] = res.x
-        if closed:
-            p[rows] -= res.x.min()
-        if prm.clip_negative:
-            np.maximum(p, 0.0, out=p)
+        p = scatter_rows(res.x, row_of, res.x.min() if closed else 0.0, prm.clip_negative)
         dummies, walls = self._wall_of_dummies(st)
         p[dummies] = p[walls]
         if prm.dummy_pressure == "hydrostatic":

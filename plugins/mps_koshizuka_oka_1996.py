@@ -63,7 +63,7 @@ from mpsph.collision import CollisionParams, collide
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, row_sums,
                             skip_dummy, viscosity_coefficients, viscous_pairwise)
 from mpsph.lattice_constants import lattice_constants
-from mpsph.linalg import SPDSolver
+from mpsph.linalg import SPDSolver, scatter_rows
 
 
 @nb.njit(cache=True, parallel=True)
@@ -358,12 +358,8 @@ class MPSPressurePoisson(mpsph.PressureSolver):
                 rhs -= rhs.mean()
         with ctx.timer("pressure_solve"):
             res = self._solver.solve(A, rhs)
-        p = np.zeros(st.n)
-        p[rows] = res.x
-        if closed:  # the pressure level of a closed domain is arbitrary: set its minimum to 0
-            p[rows] -= res.x.min()
-        if prm.clip_negative:
-            np.maximum(p, 0.0, out=p)
+        # the pressure level of a closed domain is arbitrary: its minimum set to 0
+        p = scatter_rows(res.x, row_of, res.x.min() if closed else 0.0, prm.clip_negative)
         st.p = p
         _correct(st.x, st.u, ops.pressure_gradient(ctx.pairs("operators"), p, rho), st.kind, dt)
         ctx.moved()

@@ -439,3 +439,24 @@ def test_diagonal_of_checks_the_recorded_positions():
     A.data[A.diagonal_at[0]] = -1.0
     with pytest.raises(ValueError, match="positive diagonal"):
         linalg.diagonal_of(A)
+
+
+@pytest.mark.parametrize("shift, clip", [(0.0, False), (0.0, True), (-0.25, True), (0.5, False)])
+def test_scatter_rows_is_the_numpy_sequence(shift, clip):
+    """scatter_rows gives the numbers of p = zeros(n); p[rows] = x; p[rows] -= shift; maximum(p, 0, out=p) to
+    the bit, signs of zero and NaN included."""
+    rng = np.random.default_rng(2)
+    n = 300
+    rows = rng.random(n) < 0.8
+    row_of = np.full(n, -1, dtype=np.int64)
+    row_of[rows] = np.arange(int(rows.sum()))
+    x = rng.normal(0.0, 1.0, int(rows.sum()))
+    x[:6] = [-0.0, 0.0, np.nan, np.inf, -np.inf, 0.25]
+    want = np.zeros(n)
+    want[rows] = x
+    if shift:
+        want[rows] -= shift
+    if clip:
+        np.maximum(want, 0.0, out=want)
+    got = linalg.scatter_rows(x, row_of, shift, clip)
+    assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
