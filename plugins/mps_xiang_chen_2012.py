@@ -110,9 +110,8 @@ def _stress(grad, mu, kind, transpose, zero_walls):
             continue
         m = mu[i]
         if d == 2 and transpose:
-            g01 = m * (grad[i, 0, 1] + grad[i, 1, 0])
             tau[i, 0, 0] = m * (grad[i, 0, 0] + grad[i, 0, 0])
-            tau[i, 0, 1] = g01
+            tau[i, 0, 1] = m * (grad[i, 0, 1] + grad[i, 1, 0])
             tau[i, 1, 0] = m * (grad[i, 1, 0] + grad[i, 0, 1])
             tau[i, 1, 1] = m * (grad[i, 1, 1] + grad[i, 1, 1])
         else:
