@@ -2,7 +2,9 @@
 
 Shared by operator sets whose Laplacian-type terms are pair coefficients k_ij (1/s or 1/m^2): the
 classic MPS Laplacian and viscous term (Koshizuka & Oka 1996) and the compact correction of the
-Xiang & Chen 2012 set. Dummy particles (kind 2) take part in no pair.
+Xiang & Chen 2012 set. Dummy particles (kind 2) take part in no pair. Also the pair loops every
+operator set builds on (gradients, divergences, row sums) and the viscous stress tensor of a velocity
+gradient (:func:`viscous_stress`).
 """
 from __future__ import annotations
 
@@ -334,6 +336,46 @@ def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                     for b in range(m):
                         out[i, a, b] += fk * separation(x, period, i, j, a) * (phi[j, b] - base[b])
     return out
+
+
+#: the forms of :func:`viscous_stress`
+STRESS_FORMS = ("symmetric", "gradient", "transpose")
+
+
+@nb.njit(cache=True)
+def _viscous_stress(grad, mu, kind, form, zero_walls):
+    n, d = grad.shape[0], grad.shape[1]
+    tau = np.zeros((n, d, d))
+    for i in range(n):
+        if zero_walls and kind[i] == 1:
+            continue
+        m = mu[i]
+        if d == 2 and form == 0:
+            tau[i, 0, 0] = m * (grad[i, 0, 0] + grad[i, 0, 0])
+            tau[i, 0, 1] = m * (grad[i, 0, 1] + grad[i, 1, 0])
+            tau[i, 1, 0] = m * (grad[i, 1, 0] + grad[i, 0, 1])
+            tau[i, 1, 1] = m * (grad[i, 1, 1] + grad[i, 1, 1])
+        else:
+            for a in range(d):
+                for b in range(d):
+                    if form == 0:
+                        tau[i, a, b] = m * (grad[i, a, b] + grad[i, b, a])
+                    elif form == 1:
+                        tau[i, a, b] = m * grad[i, a, b]
+                    else:
+                        tau[i, a, b] = m * grad[i, b, a]
+    return tau
+
+
+def viscous_stress(grad, mu, kind, form: str = "symmetric", zero_walls: bool = False):
+    """tau_i = mu_i (G_i + G_i^T) ("symmetric"), mu_i G_i ("gradient") or mu_i G_i^T ("transpose"),
+    (N, d, d) Pa, from a velocity gradient G (N, d, d) 1/s and the viscosity mu (Pa s, per particle or
+    one value); WALL rows 0 with ``zero_walls``. NumPy's sums and products (``mu[:, None, None] * (G +
+    G^T)``) in one pass, the 2D symmetric case unrolled: the same numbers; 103 against 8.5 us on the
+    flagship's particles (docs/performance.md, item 42)."""
+    grad = np.ascontiguousarray(grad, dtype=np.float64)
+    mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],)))
+    return _viscous_stress(grad, mu, np.asarray(kind), STRESS_FORMS.index(form), bool(zero_walls))
 
 
 def pair_divergence(indptr, indices, x, period, f, kind, u, r=None, coef=1.0):

@@ -65,7 +65,8 @@ from mpsph.collision import CollisionParams, collide
 from mpsph.lattice_constants import lattice_density, lattice_offsets
 from mpsph.linalg import SPDSolver, scatter_rows
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
-                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
+                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise,
+                            viscous_stress)
 from mpsph.viscous_limits import free_patch_limit
 
 DUMMY, WALL = mpsph.DUMMY, mpsph.WALL
@@ -277,10 +278,7 @@ class SPHOperators(mpsph.OperatorSet):
     # ------------------------------------------------------------------ viscosity
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:
         """tau_i = mu_i (G_i + G_i^T) (Pa), G the SPH velocity gradient; ``transpose=False``: mu_i G_i^T only."""
-        grad = self.velocity_gradient(pairs, u)
-        mu = np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],))
-        gt = np.swapaxes(grad, 1, 2)
-        return np.ascontiguousarray(mu[:, None, None] * (grad + gt if transpose else gt))
+        return viscous_stress(self.velocity_gradient(pairs, u), mu, pairs.kind, "symmetric" if transpose else "transpose")
 
     def _divergence_of(self, pairs, tau, rho):
         return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.dw, pairs.kind,

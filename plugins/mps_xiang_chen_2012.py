@@ -90,7 +90,8 @@ import numpy as np
 
 import mpsph
 from mpsph.pairwise import (apply_pairwise, pair_divergence, pair_gradient, periods_or_none, row_blocks, row_sums,
-                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise)
+                            separation, separation_2d, skip_dummy, viscosity_coefficients, viscous_pairwise,
+                            viscous_stress)
 from mpsph.lattice_constants import lattice_constants, lattice_offsets
 from mpsph.viscous_limits import free_patch_limit, viscous_jacobian
 
@@ -98,28 +99,6 @@ FLUID, WALL, DUMMY = mpsph.FLUID, mpsph.WALL, mpsph.DUMMY
 
 
 # ----------------------------------------------------------------------------- numba kernels
-
-@nb.njit(cache=True)
-def _stress(grad, mu, kind, transpose, zero_walls):
-    """tau_i = mu_i (G_i + G_i^T) (or mu_i G_i), (N, d, d) Pa, 0 on WALL rows with ``zero_walls``: the
-    same sums and products as NumPy's, in one pass with the 2D case unrolled."""
-    n, d = grad.shape[0], grad.shape[1]
-    tau = np.zeros((n, d, d))
-    for i in range(n):
-        if zero_walls and kind[i] == WALL:
-            continue
-        m = mu[i]
-        if d == 2 and transpose:
-            tau[i, 0, 0] = m * (grad[i, 0, 0] + grad[i, 0, 0])
-            tau[i, 0, 1] = m * (grad[i, 0, 1] + grad[i, 1, 0])
-            tau[i, 1, 0] = m * (grad[i, 1, 0] + grad[i, 0, 1])
-            tau[i, 1, 1] = m * (grad[i, 1, 1] + grad[i, 1, 1])
-        else:
-            for a in range(d):
-                for b in range(d):
-                    tau[i, a, b] = m * (grad[i, a, b] + grad[i, b, a]) if transpose else m * grad[i, a, b]
-    return tau
-
 
 @nb.njit(cache=True, parallel=True)
 def _mps_weight(r, re):
@@ -316,9 +295,8 @@ class XiangChenOperators(mpsph.OperatorSet):
 
     def _stress_of(self, pairs, grad, mu, transpose: bool) -> np.ndarray:
         """:meth:`stress` from the velocity gradient G (one gradient serves both stresses of a step)."""
-        mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],)))
-        return _stress(np.ascontiguousarray(grad, dtype=np.float64), mu, pairs.kind, bool(transpose),
-                       self.params.wall_stress == "zero")
+        return viscous_stress(grad, mu, pairs.kind, "symmetric" if transpose else "gradient",
+                              self.params.wall_stress == "zero")
 
     def _divergence_of(self, pairs, tau, rho):
         self_w = self.self_weight(pairs.re) if self.params.self_term else 0.0

@@ -139,3 +139,28 @@ def test_viscous_pairwise_is_apply_pairwise_of_the_viscosity_coefficients(seed, 
         np.testing.assert_array_equal(
             pairwise.viscous_pairwise(indptr, indices, w, kind, mu, 0.37, harmonic, wall_fluid, u),
             pairwise.apply_pairwise(indptr, indices, kind, k, u))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), d=st.sampled_from([2, 3]), zero_walls=st.booleans(), scalar_mu=st.booleans())
+def test_viscous_stress_is_numpys_to_the_bit(seed, d, zero_walls, scalar_mu):
+    """viscous_stress gives NumPy's mu (G + G^T), mu G and mu G^T exactly (signs of zero, inf and NaN
+    included), WALL rows 0 with zero_walls, for a viscosity per particle or one value."""
+    rng = np.random.default_rng(seed)
+    n = 60
+    grad = rng.normal(size=(n, d, d))
+    grad[rng.random((n, d, d)) < 0.1] = 0.0
+    grad[0, 0, 0], grad[1, 0, 1] = np.nan, np.inf
+    kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), size=n)
+    mu = 0.7 if scalar_mu else rng.uniform(0.0, 70.0, n) * rng.choice([-1.0, 0.0, 1.0], size=n)
+    m = np.broadcast_to(np.asarray(mu, dtype=np.float64), (n,))[:, None, None]
+    gt = np.swapaxes(grad, 1, 2)
+    with np.errstate(invalid="ignore"):
+        for form, want in (("symmetric", m * (grad + gt)), ("gradient", m * grad), ("transpose", m * gt)):
+            want = want.copy()
+            if zero_walls:
+                want[kind == 1] = 0.0
+            got = pairwise.viscous_stress(grad, mu, kind, form, zero_walls)
+            assert got.flags.c_contiguous and got.shape == (n, d, d)
+            np.testing.assert_array_equal(got, want)
+            assert np.array_equal(np.signbit(got), np.signbit(want))
