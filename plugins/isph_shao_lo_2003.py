@@ -166,18 +166,19 @@ def _volume_factor(indptr, indices, r, dw, volume):
 
 
 @nb.njit(cache=True, parallel=True)
-def _pair_weights(indptr, indices, r, dw, n_i, eta2, harmonic_density):
-    """(-r W')/(r^2 + eta^2) times 8/(n_i + n_j)^2 (the Shao-Lo Laplacian) or 2/(n_i n_j) (Morris), per pair."""
+def _pair_weights(indptr, indices, r, dw, n_i, eta2, harmonic_density, scale):
+    """(-r W')/(r^2 + eta^2) times 8/(n_i + n_j)^2 (the Shao-Lo Laplacian) or 2/(n_i n_j) (Morris), per pair,
+    times ``scale`` (the product taken last, as a pass of its own would)."""
     out = np.zeros(indices.shape[0])
     for i in nb.prange(indptr.shape[0] - 1):
         for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
             j = np.uint64(indices[k])
             s = -r[k] * dw[k] / (r[k] * r[k] + eta2)
             if harmonic_density:
-                out[k] = 2.0 * s / (n_i[i] * n_i[j])
+                out[k] = (2.0 * s / (n_i[i] * n_i[j])) * scale
             else:
                 t = n_i[i] + n_i[j]
-                out[k] = 8.0 * s / (t * t)
+                out[k] = (8.0 * s / (t * t)) * scale
     return out
 
 
@@ -229,13 +230,9 @@ class SPHOperators(mpsph.OperatorSet):
         return (self.params.eta * 0.5 * re) ** 2
 
     def _weights(self, pairs, morris: bool) -> np.ndarray:
-        def compute():
-            c = _pair_weights(pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs),
-                              self._eta2(pairs.re), morris)
-            c *= self.reference_density(pairs.re)
-            return c
-
-        return pairs.cached("sph_morris" if morris else "sph_shao_lo", compute)
+        return pairs.cached("sph_morris" if morris else "sph_shao_lo", lambda: _pair_weights(
+            pairs.indptr, pairs.indices, pairs.r, pairs.dw, self.number_density(pairs), self._eta2(pairs.re), morris,
+            self.reference_density(pairs.re)))
 
     # ------------------------------------------------------------------ operators
     def _pair_factor(self, pairs):
