@@ -134,6 +134,35 @@ def _symmetric_divergence_22(blocks, indptr, indices, x, period, r, dw, kind, in
     return out
 
 
+@nb.njit(cache=True, parallel=True)
+def _symmetric_gradient_2d(blocks, indptr, indices, x, period, r, dw, kind, inv_n2, p, coef, with_dummies):
+    """coef sum_j (p_i/n_i^2 + p_j/n_j^2) grad_i W_ij on FLUID rows in 2D: :func:`_symmetric_divergence_22`
+    of t = p I without the products of its zero entries (the same sums for finite p, up to the sign of a
+    zero; 0.5 of the time and no (N, 2, 2) tensor formed)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, 2))
+    for c in nb.prange(blocks.shape[0] - 1):
+        for i in range(blocks[c], blocks[c + 1]):
+            if kind[i] != 0:
+                continue
+            pa = p[i] * inv_n2[i]
+            xi, yi = x[i, 0], x[i, 1]
+            s0 = 0.0
+            s1 = 0.0
+            for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
+                j = np.uint64(indices[k])
+                if (kind[j] == 2 and not with_dummies) or r[k] == 0.0:
+                    continue
+                f = -dw[k] / r[k]
+                dx, dy = separation_2d(x, period, i, j, xi, yi)
+                q = pa + p[j] * inv_n2[j]
+                s0 += q * (f * dx)
+                s1 += q * (f * dy)
+            out[i, 0] = s0 * coef
+            out[i, 1] = s1 * coef
+    return out
+
+
 def _divergence_of_tensor(indptr, indices, x, period, r, dw, kind, inv_n2, t, coef, with_dummies):
     """coef sum_j (t_i/n_i^2 + t_j/n_j^2) . grad_i W_ij on FLUID rows (the 2D form where it applies), given
     1/n^2 per particle (the same numbers as 1/(n_j n_j) formed per pair, without its division there)."""
@@ -267,10 +296,15 @@ class SPHOperators(mpsph.OperatorSet):
 
     def pressure_gradient(self, pairs, p, rho):
         """(1/rho grad p)_i, symmetric form, FLUID rows; dummies take part with the pressure they are given."""
-        t = np.ascontiguousarray(np.asarray(p, dtype=np.float64)[:, None, None] * np.eye(self.dim)[None])
+        p = np.ascontiguousarray(p, dtype=np.float64)
+        coef = self.reference_density(pairs.re) / rho
+        if self.dim == 2:
+            return _symmetric_gradient_2d(row_blocks(pairs.kind), pairs.indptr, pairs.indices, pairs.x,
+                                          periods_or_none(pairs.period), pairs.r, pairs.dw, pairs.kind,
+                                          self._inverse_square_density(pairs), p, coef, True)
         return _divergence_of_tensor(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.r, pairs.dw, pairs.kind,
-                                     self._inverse_square_density(pairs), t,
-                                     self.reference_density(pairs.re) / rho, True)
+                                     self._inverse_square_density(pairs), np.ascontiguousarray(p[:, None, None] *
+                                     np.eye(self.dim)[None]), coef, True)
 
     # ------------------------------------------------------------------ viscosity
     def stress(self, pairs, u, mu, transpose: bool = True) -> np.ndarray:

@@ -279,6 +279,33 @@ def test_the_2d_symmetric_divergence_is_the_general_one(seed):
             _symmetric_divergence(one, indptr, indices, x, np.zeros(2), r, dw, kind, inv_n2, t, 0.7, with_dummies))
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_2d_pressure_gradient_is_the_divergence_of_p_times_identity(seed):
+    """_symmetric_gradient_2d (the pressure gradient, scalar p) against _symmetric_divergence_22 of the
+    tensor p I: the same values (== compares a zero of either sign equal), with dummies taken part or
+    skipped, pairs at r = 0, zero pressures on part of the cloud (a free surface) and a periodic axis."""
+    from mpsph_plugins.isph_shao_lo_2003 import _symmetric_divergence_22, _symmetric_gradient_2d
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.0, 0.2, (300, 2))
+    x[7] = x[8]  # a pair at r = 0
+    for period in (np.zeros(2), np.array([0.2, 0.0])):
+        indptr, indices, rij, r = NeighbourSearch(RE, 0.0, period, np.zeros(2)).pairs(x, RE)
+        kind = rng.choice(np.array([0, 1, 2], dtype=np.int8), size=len(x), p=[0.6, 0.25, 0.15])
+        dw = KERNEL.derivative(r, RE, 2)
+        inv_n2 = (rng.uniform(0.5, 2.0, len(x)) / L0**2) ** -2.0
+        p = rng.uniform(-1e3, 1e4, len(x))
+        p[x[:, 1] > 0.15] = 0.0
+        blocks = np.array([0, 150, len(x)])
+        per = None if not period.any() else period
+        for with_dummies in (False, True):
+            want = _symmetric_divergence_22(blocks, indptr, indices, x, per, r, dw, kind, inv_n2,
+                                            np.ascontiguousarray(p[:, None, None] * np.eye(2)[None]), 0.7, with_dummies)
+            got = _symmetric_gradient_2d(blocks, indptr, indices, x, per, r, dw, kind, inv_n2, p, 0.7, with_dummies)
+            np.testing.assert_array_equal(got, want)
+            assert np.any(got != 0.0)
+
+
 @pytest.mark.parametrize("source", ["divergence_free", "density_invariant", "mixed"])
 @pytest.mark.parametrize("surface_share", [0.3, 0.0])
 def test_the_isph_right_hand_side_is_the_numpy_expression(source, surface_share):
