@@ -8,6 +8,8 @@ gradient (:func:`viscous_stress`).
 """
 from __future__ import annotations
 
+import types
+
 import numba as nb
 import numpy as np
 
@@ -175,7 +177,7 @@ def over_r_squared(w, r, coef):
     return out
 
 
-def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, r=None, coef=1.0):
+def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, r=None, coef=1.0, volume=None):
     """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i
     formed from the positions x (N, d) m the pairs were found at, minimum image along the axes of
     period > 0 (``pairs.x``, ``pairs.period``; None for none).
@@ -184,23 +186,61 @@ def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, 
     the minimum over i and its non-dummy neighbours per component (Koshizuka, Nobe & Oka 1998).
     Dummy neighbours and pairs with f_k = 0 are skipped. MPS: f = (d/n0) w/r^2; SPH: f = -V_j W'/r.
     With the distances ``r`` given, f holds weights w and the factor is coef w_k / r_k^2, formed in
-    the loop (:func:`over_r_squared` without its pass over the pairs; the same numbers).
+    the loop (:func:`over_r_squared` without its pass over the pairs; the same numbers); with ``r`` and
+    the particles' ``volume`` V (m^d) given, f holds kernel derivatives W' and the factor is
+    -V_j W'_k / r_k, formed in the loop.
     """
     d = x.shape[1]
-    kernel = {2: _gradient_2d, 3: _gradient_3d}.get(d, _gradient_nd)
+    mode, r, volume = _mode(r, volume)
+    builds = {2: _GRADIENT_2D, 3: _GRADIENT_3D}.get(d, _GRADIENT_ND)
     if d == 2 and phi.shape[1] == 2 and not use_min:
-        kernel = _gradient_2d_vector
-    weights = r is not None
-    return kernel(row_blocks(kind, wall_rows), indptr, indices, x, periods_or_none(period), f, r if weights else f,
-                  float(coef), weights, kind, phi, use_min, wall_rows)
+        builds = _GRADIENT_2D_VECTOR
+    kernel = builds[mode == DERIVATIVES]
+    return kernel(row_blocks(kind, wall_rows), indptr, indices, x, periods_or_none(period), f, f if r is None else r,
+                  float(coef), mode == WEIGHTS, volume, kind, phi, use_min, wall_rows)
+
+
+#: what the ``f`` of the pair loops holds: the pair factor itself, MPS weights w (the factor coef w / r^2),
+#: or SPH kernel derivatives W' (the factor -V_j W' / r)
+FACTOR, WEIGHTS, DERIVATIVES = 0, 1, 2
+_NO_VOLUME = np.zeros(1)
+
+
+def _mode(r, volume):
+    """(mode, r, volume) of the pair loops for the arguments of :func:`pair_gradient`."""
+    if r is None:
+        return FACTOR, None, _NO_VOLUME
+    if volume is None:
+        return WEIGHTS, r, _NO_VOLUME
+    return DERIVATIVES, r, np.ascontiguousarray(volume, dtype=np.float64)
 
 
 @nb.njit(cache=True, inline="always")
-def _factor(f, r, coef, weights, k):
-    """The pair factor: f_k, or coef f_k / r_k^2 (0 at r_k = 0) when f holds weights (:func:`over_r_squared`)."""
+def _factor(f, r, coef, weights, volume, j, k):
+    """The pair factor: f_k, or with ``weights`` coef f_k / r_k^2, 0 at r_k = 0, f holding weights
+    (WEIGHTS, :func:`over_r_squared`)."""
     if not weights:
         return f[k]
     return coef * f[k] / (r[k] * r[k]) if r[k] > 0.0 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _factor_derivatives(f, r, coef, weights, volume, j, k):
+    """The pair factor -V_j f_k / r_k, 0 at r_k = 0, f holding kernel derivatives (DERIVATIVES)."""
+    return -volume[j] * f[k] / r[k] if r[k] > 0.0 else 0.0
+
+
+def _builds(loop):
+    """The numba builds of a pair loop written with ``_factor``: {False: as written (FACTOR, WEIGHTS),
+    True: with :func:`_factor_derivatives` (DERIVATIVES)}. Two builds rather than a third branch in
+    ``_factor``, which made the MPS divergence 1.10 and the gradient 1.03 of the time inside a run."""
+    out = {}
+    for derivatives, suffix in ((False, ""), (True, "_derivatives")):
+        glob = dict(loop.__globals__, _factor=_factor_derivatives) if derivatives else loop.__globals__
+        g = types.FunctionType(loop.__code__, glob, loop.__name__ + suffix, loop.__defaults__, loop.__closure__)
+        g.__qualname__ = loop.__qualname__ + suffix  # its own cache file
+        out[derivatives] = nb.njit(cache=True, parallel=True)(g)
+    return out
 
 
 @nb.njit(cache=True, inline="always")
@@ -219,8 +259,7 @@ def _row_minimum(indices, kind, phi, lo, hi, b, start):
 # memory at every pair, as the arrays may alias, and took 1.6-3x as long on the flagship's 3.1 l0
 # pairs (one thread, medians of 21, a loaded machine). The results are the same to the bit: the same
 # products are added in the same order.
-@nb.njit(cache=True, parallel=True)
-def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 2, m))
     for c in nb.prange(blocks.shape[0] - 1):
@@ -235,7 +274,7 @@ def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 s1 = 0.0
                 for k in range(np.uint64(lo), np.uint64(hi)):
                     j = np.uint64(indices[k])
-                    fk = _factor(f, r, coef, weights, k)
+                    fk = _factor(f, r, coef, weights, volume, j, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
                     dx, dy = separation_2d(x, period, i, j, xi, yi)
@@ -247,8 +286,7 @@ def _gradient_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, phi, use_min, wall_rows):
     """:func:`_gradient_2d` for a 2D vector field (a velocity gradient) without ``use_min``: both
     components in one pass over the pairs, each pair's factor formed once, the same sums to the bit
     (the same products added in the same order)."""
@@ -266,7 +304,7 @@ def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights,
             s11 = 0.0
             for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
                 j = np.uint64(indices[k])
-                fk = _factor(f, r, coef, weights, k)
+                fk = _factor(f, r, coef, weights, volume, j, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
                 dx, dy = separation_2d(x, period, i, j, xi, yi)
@@ -283,8 +321,7 @@ def _gradient_2d_vector(blocks, indptr, indices, x, period, f, r, coef, weights,
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, phi, use_min, wall_rows):
     n, m = indptr.shape[0] - 1, phi.shape[1]
     out = np.zeros((n, 3, m))
     for c in nb.prange(blocks.shape[0] - 1):
@@ -299,7 +336,7 @@ def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                 s2 = 0.0
                 for k in range(np.uint64(lo), np.uint64(hi)):
                     j = np.uint64(indices[k])
-                    fk = _factor(f, r, coef, weights, k)
+                    fk = _factor(f, r, coef, weights, volume, j, k)
                     if kind[j] == 2 or fk == 0.0:
                         continue
                     diff = phi[j, b] - base
@@ -312,8 +349,7 @@ def _gradient_3d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, phi, use_min, wall_rows):
+def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, phi, use_min, wall_rows):
     n, d, m = indptr.shape[0] - 1, x.shape[1], phi.shape[1]
     out = np.zeros((n, d, m))
     for c in nb.prange(blocks.shape[0] - 1):
@@ -329,7 +365,7 @@ def _gradient_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, 
                             base[b] = min(base[b], phi[j, b])
             for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
                 j = np.uint64(indices[k])
-                fk = _factor(f, r, coef, weights, k)
+                fk = _factor(f, r, coef, weights, volume, j, k)
                 if kind[j] == 2 or fk == 0.0:
                     continue
                 for a in range(d):
@@ -378,17 +414,16 @@ def viscous_stress(grad, mu, kind, form: str = "symmetric", zero_walls: bool = F
     return _viscous_stress(grad, mu, np.asarray(kind), STRESS_FORMS.index(form), bool(zero_walls))
 
 
-def pair_divergence(indptr, indices, x, period, f, kind, u, r=None, coef=1.0):
-    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (x, period, f, r
-    and coef as in :func:`pair_gradient`)."""
-    weights = r is not None
-    kernel = _divergence_2d if x.shape[1] == 2 else _divergence_nd
-    return kernel(row_blocks(kind, True), indptr, indices, x, periods_or_none(period), f, r if weights else f,
-                  float(coef), weights, kind, u)
+def pair_divergence(indptr, indices, x, period, f, kind, u, r=None, coef=1.0, volume=None):
+    """sum_j f_k (u_j - u_i) . r_ij on the FLUID and WALL rows, dummy neighbours skipped (x, period, f, r,
+    coef and volume as in :func:`pair_gradient`)."""
+    mode, r, volume = _mode(r, volume)
+    kernel = (_DIVERGENCE_2D if x.shape[1] == 2 else _DIVERGENCE_ND)[mode == DERIVATIVES]
+    return kernel(row_blocks(kind, True), indptr, indices, x, periods_or_none(period), f, f if r is None else r,
+                  float(coef), mode == WEIGHTS, volume, kind, u)
 
 
-@nb.njit(cache=True, parallel=True)
-def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind, u):
+def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, u):
     """:func:`pair_divergence` written out for two dimensions (the same sums to the bit)."""
     n = indptr.shape[0] - 1
     out = np.zeros(n)
@@ -404,13 +439,12 @@ def _divergence_2d(blocks, indptr, indices, x, period, f, r, coef, weights, kind
                 if kind[j] == 2:
                     continue
                 dx, dy = separation_2d(x, period, i, j, xi, yi)
-                s += _factor(f, r, coef, weights, k) * ((u[j, 0] - ux) * dx + (u[j, 1] - uy) * dy)
+                s += _factor(f, r, coef, weights, volume, j, k) * ((u[j, 0] - ux) * dx + (u[j, 1] - uy) * dy)
             out[i] = s
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _divergence_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind, u):
+def _divergence_nd(blocks, indptr, indices, x, period, f, r, coef, weights, volume, kind, u):
     n, d = indptr.shape[0] - 1, x.shape[1]
     out = np.zeros(n)
     for c in nb.prange(blocks.shape[0] - 1):
@@ -425,9 +459,13 @@ def _divergence_nd(blocks, indptr, indices, x, period, f, r, coef, weights, kind
                 dot = 0.0
                 for a in range(d):
                     dot += (u[j, a] - u[i, a]) * separation(x, period, i, j, a)
-                s += _factor(f, r, coef, weights, k) * dot
+                s += _factor(f, r, coef, weights, volume, j, k) * dot
             out[i] = s
     return out
+
+
+_GRADIENT_2D, _GRADIENT_2D_VECTOR, _GRADIENT_3D, _GRADIENT_ND, _DIVERGENCE_2D, _DIVERGENCE_ND = (
+    _builds(f) for f in (_gradient_2d, _gradient_2d_vector, _gradient_3d, _gradient_nd, _divergence_2d, _divergence_nd))
 
 
 @nb.njit(cache=True, parallel=True)

@@ -185,16 +185,6 @@ def _correct(x, u, x_n, u_n, acc, kind, dt, trapezoidal):
 
 
 @nb.njit(cache=True, parallel=True)
-def _volume_factor(indptr, indices, r, dw, volume):
-    """-V_j W'_ij / r_ij per pair, V_j = 1/n_j given per particle (0 at r = 0)."""
-    f = np.empty(indices.shape[0])
-    for i in nb.prange(indptr.shape[0] - 1):
-        for k in range(np.uint64(indptr[i]), np.uint64(indptr[i + 1])):
-            f[k] = -volume[np.uint64(indices[k])] * dw[k] / r[k] if r[k] > 0.0 else 0.0
-    return f
-
-
-@nb.njit(cache=True, parallel=True)
 def _pair_weights(indptr, indices, r, dw, n_i, eta2, harmonic_density, scale):
     """(-r W')/(r^2 + eta^2) times 8/(n_i + n_j)^2 (the Shao-Lo Laplacian) or 2/(n_i n_j) (Morris), per pair,
     times ``scale`` (the product taken last, as a pass of its own would)."""
@@ -264,21 +254,22 @@ class SPHOperators(mpsph.OperatorSet):
             self.reference_density(pairs.re)))
 
     # ------------------------------------------------------------------ operators
-    def _pair_factor(self, pairs):
-        """-V_j W'_ij / r_ij per pair (0 at r = 0): sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
-        return pairs.cached("sph_f", lambda: _volume_factor(pairs.indptr, pairs.indices, pairs.r, pairs.dw,
-                                                            1.0 / self.number_density(pairs)))
+    def _volume(self, pairs):
+        """V_i = 1/n_i (m^dim), cached on the pairs: the pair factor of the gradient and divergence is
+        -V_j W'_ij / r_ij (0 at r = 0), formed in their loops (mpsph.pairwise, the DERIVATIVES mode):
+        sum_j f (phi_j - phi_i) r_ij = sum_j V_j (phi_j - phi_i) grad_i W_ij."""
+        return pairs.cached("sph_volume", lambda: 1.0 / self.number_density(pairs))
 
     def gradient(self, pairs, phi):
         phi = np.asarray(phi, dtype=np.float64)
         field = np.ascontiguousarray(phi.reshape(phi.shape[0], -1))
-        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_factor(pairs), pairs.kind, field,
-                            False, True)
+        out = pair_gradient(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.dw, pairs.kind, field,
+                            False, True, r=pairs.r, volume=self._volume(pairs))
         return out[:, :, 0] if phi.ndim == 1 else out
 
     def divergence(self, pairs, u):
-        return pair_divergence(pairs.indptr, pairs.indices, pairs.x, pairs.period, self._pair_factor(pairs), pairs.kind,
-                               np.ascontiguousarray(u, dtype=np.float64))
+        return pair_divergence(pairs.indptr, pairs.indices, pairs.x, pairs.period, pairs.dw, pairs.kind,
+                               np.ascontiguousarray(u, dtype=np.float64), r=pairs.r, volume=self._volume(pairs))
 
     def laplacian_coefficients(self, pairs):
         """c_ij = 8 n0/(n_i + n_j)^2 (-r W')/(r^2 + eta^2), 1/m^2: rho0 div((1/rho) grad phi) = sum_j c_ij (phi_j - phi_i)."""

@@ -31,14 +31,17 @@ def test_the_2d_pair_loops_are_the_general_ones(seed, use_min, wall_rows):
     phi = rng.normal(size=(len(x), 2))
     u = rng.normal(size=(len(x), 2))
     one = np.array([0, len(x)])  # the rows as one block
-    for weights in (False, True):  # a factor per pair, or weights whose factor 1.7 w/r^2 the loop forms
-        args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, weights, kind)
-        np.testing.assert_array_equal(pairwise._gradient_2d(one, *args, phi, use_min, wall_rows),
-                                      pairwise._gradient_nd(one, *args, phi, use_min, wall_rows))
-        np.testing.assert_array_equal(pairwise._divergence_2d(one, *args, u), pairwise._divergence_nd(one, *args, u))
+    volume = rng.uniform(0.5, 2.0, len(x))
+    # a factor per pair, weights whose factor 1.7 w/r^2 the loop forms, or derivatives whose factor -V_j f/r it forms
+    for mode in (pairwise.FACTOR, pairwise.WEIGHTS, pairwise.DERIVATIVES):
+        args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, mode == pairwise.WEIGHTS, volume, kind)
+        b = mode == pairwise.DERIVATIVES
+        np.testing.assert_array_equal(pairwise._GRADIENT_2D[b](one, *args, phi, use_min, wall_rows),
+                                      pairwise._GRADIENT_ND[b](one, *args, phi, use_min, wall_rows))
+        np.testing.assert_array_equal(pairwise._DIVERGENCE_2D[b](one, *args, u), pairwise._DIVERGENCE_ND[b](one, *args, u))
         if not use_min:  # both components of a vector field in one pass
-            np.testing.assert_array_equal(pairwise._gradient_2d_vector(one, *args, phi, False, wall_rows),
-                                          pairwise._gradient_nd(one, *args, phi, False, wall_rows))
+            np.testing.assert_array_equal(pairwise._GRADIENT_2D_VECTOR[b](one, *args, phi, False, wall_rows),
+                                          pairwise._GRADIENT_ND[b](one, *args, phi, False, wall_rows))
     np.testing.assert_array_equal(pairwise._apply_pairwise_2d(one, indptr, indices, kind, f, u, wall_rows),
                                   pairwise._apply_pairwise_nd(one, indptr, indices, kind, f, u, wall_rows))
 
@@ -58,10 +61,11 @@ def test_row_blocks_share_the_rows_evenly_and_leave_the_sums_alone(seed, parts, 
     assert share.sum() == active.sum() and share.max() <= np.ceil(active.sum() / parts) + 1
     one = np.array([0, len(x)])
     u = rng.normal(size=(len(x), 2))
-    args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, True, kind)
-    np.testing.assert_array_equal(pairwise._gradient_2d_vector(blocks, *args, u, False, wall_rows),
-                                  pairwise._gradient_2d_vector(one, *args, u, False, wall_rows))
-    np.testing.assert_array_equal(pairwise._divergence_2d(blocks, *args, u), pairwise._divergence_2d(one, *args, u))
+    args = (indptr, indices, x, NO_PERIOD, f, r, 1.7, True, pairwise._NO_VOLUME, kind)
+    np.testing.assert_array_equal(pairwise._GRADIENT_2D_VECTOR[False](blocks, *args, u, False, wall_rows),
+                                  pairwise._GRADIENT_2D_VECTOR[False](one, *args, u, False, wall_rows))
+    np.testing.assert_array_equal(pairwise._DIVERGENCE_2D[False](blocks, *args, u),
+                                  pairwise._DIVERGENCE_2D[False](one, *args, u))
     mu = rng.uniform(0.1, 2.0, len(x))
     np.testing.assert_array_equal(
         pairwise._viscous_pairwise_2d(blocks, indptr, indices, f, kind, mu, 1.3, False, True, u),
@@ -97,6 +101,33 @@ def test_weights_with_distances_give_the_factor_over_r_squared(seed, use_min, co
     p3 = np.zeros(3)
     np.testing.assert_array_equal(pairwise.pair_gradient(indptr, indices, x3, p3, w, kind, u3, use_min, False, r=r, coef=coef),
                                   pairwise.pair_gradient(indptr, indices, x3, p3, f, kind, u3, use_min, False))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), use_min=st.booleans())
+def test_derivatives_with_volumes_give_the_sph_factor(seed, use_min):
+    """pair_gradient and pair_divergence given W', r and the volumes V form -V_j W'/r in the loop: the same
+    numbers as with the factor array formed per pair first, in 2D and 3D (zeros at r = 0 included)."""
+    rng, x, indptr, indices, rij, r, kind, dw = cloud(seed)
+    dw = -dw  # a kernel derivative is negative
+    r = r.copy()
+    r[rng.random(r.size) < 0.02] = 0.0
+    volume = rng.uniform(0.5, 2.0, len(x))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(r > 0.0, -volume[indices] * dw / r, 0.0)
+    u = rng.normal(size=(len(x), 2))
+    p2 = NO_PERIOD
+    np.testing.assert_array_equal(
+        pairwise.pair_gradient(indptr, indices, x, p2, dw, kind, u, use_min, True, r=r, volume=volume),
+        pairwise.pair_gradient(indptr, indices, x, p2, f, kind, u, use_min, True))
+    np.testing.assert_array_equal(pairwise.pair_divergence(indptr, indices, x, p2, dw, kind, u, r=r, volume=volume),
+                                  pairwise.pair_divergence(indptr, indices, x, p2, f, kind, u))
+    x3 = np.concatenate([x, rng.normal(size=(len(x), 1))], axis=1)
+    u3 = rng.normal(size=(len(x), 3))
+    p3 = np.zeros(3)
+    np.testing.assert_array_equal(
+        pairwise.pair_gradient(indptr, indices, x3, p3, dw, kind, u3, use_min, False, r=r, volume=volume),
+        pairwise.pair_gradient(indptr, indices, x3, p3, f, kind, u3, use_min, False))
 
 
 @settings(max_examples=10, deadline=None)
