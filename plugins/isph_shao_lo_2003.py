@@ -172,6 +172,17 @@ def _divergence_of_tensor(indptr, indices, x, period, r, dw, kind, inv_n2, t, co
 
 
 @nb.njit(cache=True)
+def _offsets(x, rows, of):
+    """x[rows] - x[of] (m): NumPy's differences, without its two gathers of rows (22 against 1 us for
+    the flagship's 632 dummy particles)."""
+    out = np.empty((rows.shape[0], x.shape[1]))
+    for k in range(rows.shape[0]):
+        for a in range(x.shape[1]):
+            out[k, a] = x[rows[k], a] - x[of[k], a]
+    return out
+
+
+@nb.njit(cache=True)
 def _correct(x, u, x_n, u_n, acc, kind, dt, trapezoidal):
     """On FLUID particles, in place: u^{n+1} = u* - dt acc, and x^{n+1} = x^n + (dt/2)(u^n + u^{n+1})
     (trapezoidal) or x^n + dt u^{n+1}."""
@@ -473,7 +484,7 @@ class ISPHPressure(mpsph.PressureSolver):
         dummies, walls = self._wall_of_dummies(st)
         p[dummies] = p[walls]
         if prm.dummy_pressure == "hydrostatic":
-            p[dummies] += rho * (st.x[dummies] - st.x[walls]) @ np.asarray(ctx.gravity, dtype=np.float64)
+            p[dummies] += rho * _offsets(st.x, dummies, walls) @ np.asarray(ctx.gravity, dtype=np.float64)
         st.p = p
         acc = ops.pressure_gradient(ctx.pairs("operators"), p, rho)
         x_n, u_n = ctx.previous
