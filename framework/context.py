@@ -107,17 +107,39 @@ class StepContext:
                     x = np.array(self.state.x, dtype=np.float64, order="C")
             if not alone:
                 self._pending.clear()
-            with self.timer("kernel"):
-                for q, arrays in found.items():
-                    self._add(q, *arrays, x)
+            for q, arrays in found.items():
+                self._add(q, *arrays, x)
             cached = self._cache[re]
         return cached
 
     def _add(self, re: float, indptr, indices, r, x) -> None:
-        """Cache the pairs of radius re with their weights; the derivative and the separations are
-        computed if read."""
-        d, kernel, period = self.state.dim, self.kernel, self.period
-        self._cache[re] = Pairs(re, indptr, indices, lambda: separations(indptr, indices, x, period), r,
-                                kernel.weight(r, re, d), lambda: kernel.derivative(r, re, d), self.state.kind,
-                                x, period)
+        """Cache the pairs of radius re; their weights, the weights' derivative and the separations are
+        computed if read (the weights and derivatives timed as the stage ``kernel``): a list that no
+        stage reads the kernel's weights of costs no pass for them (the SPH-kernel MPS reads MPS weights
+        on its 4.1 l0 pressure pairs, not the cubic spline's; a collision reads distances only)."""
+        d, kernel, period, timer = self.state.dim, self.kernel, self.period, self.timer
+
+        def weight():
+            with timer("kernel"):
+                return kernel.weight(r, re, d)
+
+        def derivative():
+            with timer("kernel"):
+                return kernel.derivative(r, re, d)
+
+        self._cache[re] = Pairs(re, indptr, indices, _once(lambda: separations(indptr, indices, x, period)), r,
+                                _once(weight), _once(derivative), self.state.kind, x, period)
         self.pair_builds += 1
+
+
+def _once(compute):
+    """``compute`` as a function that computes on its first call and returns that array from then on: a
+    deferred field of :class:`Pairs` shared with its views (``Pairs.with_kind``) is computed once."""
+    done: list = []
+
+    def get():
+        if not done:
+            done.append(compute())
+        return done[0]
+
+    return get

@@ -168,3 +168,37 @@ def test_pairs_within_a_radius_leave_the_announced_ones_for_their_stage():
         want = fresh.pairs(x, re)
         assert np.array_equal(got.indptr, want[0]) and np.array_equal(got.indices, want[1])
         assert np.array_equal(got.r, want[3])
+
+
+def test_kernel_weights_are_computed_when_read_once_and_timed_as_the_kernel_stage():
+    """A pair list's weights and their derivative are formed on first access only (a list nobody reads
+    the weights of costs no pass), once for the list and the views of it (Pairs.with_kind), with the
+    kernel's numbers, and their time goes to the stage "kernel"."""
+    from mpsph.context import StepContext
+    from mpsph.neighbours import NeighbourSearch
+    from mpsph.state import State
+
+    class Counting(MPSWeight):
+        calls: list = []
+
+        def weight(self, r, re, dim):
+            self.calls.append("w")
+            return super().weight(r, re, dim)
+
+        def derivative(self, r, re, dim):
+            self.calls.append("dw")
+            return super().derivative(r, re, dim)
+
+    x = np.stack(np.meshgrid(np.arange(10), np.arange(10), indexing="ij"), -1).reshape(-1, 2) * 0.01
+    state = State(x, np.zeros_like(x), np.zeros(len(x), np.int8))
+    kernel = Counting()
+    ctx = StepContext(state, rho=1000.0, dt=1e-4, l0=0.01, gravity=np.zeros(2), kernel=kernel,
+                      operators=MPSOperators(), radii={"operators": 0.021}, search=NeighbourSearch(0.021, 0.003))
+    pairs = ctx.pairs("operators")
+    assert kernel.calls == [] and "kernel" not in ctx.timer.totals
+    view = pairs.with_kind(pairs.kind.copy())
+    w = view.w
+    assert pairs.w is w and kernel.calls == ["w"] and ctx.timer.totals["kernel"] > 0.0
+    np.testing.assert_array_equal(w, MPSWeight().weight(pairs.r, 0.021, 2))
+    assert pairs.dw is view.dw and kernel.calls == ["w", "dw"]
+    assert pairs.rij is view.rij
