@@ -177,6 +177,21 @@ def over_r_squared(w, r, coef):
     return out
 
 
+#: what the ``f`` of the pair loops holds: the pair factor itself, MPS weights w (the factor coef w / r^2),
+#: or SPH kernel derivatives W' (the factor -V_j W' / r)
+FACTOR, WEIGHTS, DERIVATIVES = 0, 1, 2
+_NO_VOLUME = np.zeros(1)
+
+
+def _mode(r, volume):
+    """(mode, r, volume) of the pair loops for the arguments of :func:`pair_gradient`."""
+    if r is None:
+        return FACTOR, None, _NO_VOLUME
+    if volume is None:
+        return WEIGHTS, r, _NO_VOLUME
+    return DERIVATIVES, r, np.ascontiguousarray(volume, dtype=np.float64)
+
+
 def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, r=None, coef=1.0, volume=None):
     """sum_j f_k (phi_j - base_i) (x) r_ij for phi (N, m): out[i, a, b] = d phi_b / d x_a, r_ij = x_j - x_i
     formed from the positions x (N, d) m the pairs were found at, minimum image along the axes of
@@ -198,21 +213,6 @@ def pair_gradient(indptr, indices, x, period, f, kind, phi, use_min, wall_rows, 
     kernel = builds[mode == DERIVATIVES]
     return kernel(row_blocks(kind, wall_rows), indptr, indices, x, periods_or_none(period), f, f if r is None else r,
                   float(coef), mode == WEIGHTS, volume, kind, phi, use_min, wall_rows)
-
-
-#: what the ``f`` of the pair loops holds: the pair factor itself, MPS weights w (the factor coef w / r^2),
-#: or SPH kernel derivatives W' (the factor -V_j W' / r)
-FACTOR, WEIGHTS, DERIVATIVES = 0, 1, 2
-_NO_VOLUME = np.zeros(1)
-
-
-def _mode(r, volume):
-    """(mode, r, volume) of the pair loops for the arguments of :func:`pair_gradient`."""
-    if r is None:
-        return FACTOR, None, _NO_VOLUME
-    if volume is None:
-        return WEIGHTS, r, _NO_VOLUME
-    return DERIVATIVES, r, np.ascontiguousarray(volume, dtype=np.float64)
 
 
 @nb.njit(cache=True, inline="always")

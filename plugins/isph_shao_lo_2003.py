@@ -173,7 +173,7 @@ def _divergence_of_tensor(indptr, indices, x, period, r, dw, kind, inv_n2, t, co
 
 @nb.njit(cache=True)
 def _offsets(x, rows, of):
-    """x[rows] - x[of] (m): NumPy's differences, without its two gathers of rows (22 against 1 us for
+    """x[rows] - x[of] (m): NumPy's differences, without its two gathers of rows (22 against 3.4 us for
     the flagship's 632 dummy particles)."""
     out = np.empty((rows.shape[0], x.shape[1]))
     for k in range(rows.shape[0]):
