@@ -409,6 +409,8 @@ def viscous_stress(grad, mu, kind, form: str = "symmetric", zero_walls: bool = F
     one value); WALL rows 0 with ``zero_walls``. NumPy's sums and products (``mu[:, None, None] * (G +
     G^T)``) in one pass, the 2D symmetric case unrolled: the same numbers; 103 against 8.5 us on the
     flagship's particles (docs/performance.md, item 42)."""
+    if form not in STRESS_FORMS:
+        raise ValueError(f"unknown stress form {form!r}; valid: {', '.join(STRESS_FORMS)}")
     grad = np.ascontiguousarray(grad, dtype=np.float64)
     mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu, dtype=np.float64), (grad.shape[0],)))
     return _viscous_stress(grad, mu, np.asarray(kind), STRESS_FORMS.index(form), bool(zero_walls))

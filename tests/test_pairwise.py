@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -195,3 +196,8 @@ def test_viscous_stress_is_numpys_to_the_bit(seed, d, zero_walls, scalar_mu):
             assert got.flags.c_contiguous and got.shape == (n, d, d)
             np.testing.assert_array_equal(got, want)
             assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_viscous_stress_names_the_valid_forms():
+    with pytest.raises(ValueError, match="unknown stress form 'sym'; valid: symmetric, gradient, transpose"):
+        pairwise.viscous_stress(np.zeros((2, 2, 2)), 1.0, np.zeros(2, np.int8), "sym")
