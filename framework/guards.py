@@ -1,5 +1,9 @@
 """Guards: checks after every step that stop a case whose state is no longer a solution.
 
+The checks that read the pairs (walls, number density, velocity noise) can run every ``interval``
+steps instead (:class:`GuardSettings`; the flagship study checks every 10th step, where they cost 6-8%
+of a step): the others still run after every step, and all of them while the oscillation guard is armed.
+
 Each guard raises :class:`~mpsph.errors.SimulationError` with a diagnosis: the guard, the step,
 the time (s), the first particles at fault and their count, what was measured against which limit,
 and the time-step limits at that moment (:meth:`mpsph.simulation.Simulation.limits`). The time
@@ -195,6 +199,12 @@ class GuardSettings(Params):
 
     enabled: bool = param(True, unit="1", description="run the guards after every step (false: only the "
                           "non-finite and domain checks)")
+    interval: int = param(
+        1, unit="steps", ge=1, description="steps between the checks that read the pairs (walls, number density, "
+        "velocity noise; their maxima in the summary are sampled on those steps): the non-finite, domain, energy and "
+        "solver checks run after every step, and so do all of them while the oscillation guard is armed (it counts "
+        "consecutive steps). A failure they see is found up to interval - 1 steps late, and the last good state is "
+        "the last one they passed")
     wall_penetration: float = param(
         1.0, unit="l0", gt=0.0, description="depth beyond the wall surface at which a fluid particle has passed "
         "through the wall (1: past the first layer of wall particles; a particle in contact sits 0.5 in front, and "
@@ -258,6 +268,7 @@ class Guards:
         self.work = 0.0  # J (per m in 2D): work of gravity on the fluid so far
         self.work_max = 0.0  # its largest value so far (a projection stores some energy in compression)
         self.unconverged = 0
+        self.checked_step = st.step  # the last step whose state passed every guard
         self.maxima: dict[str, float] = {}
         solid = ~self.fluid
         self._walls = None
@@ -321,13 +332,19 @@ class Guards:
         if np.any(out):
             self._stop("particles left the domain", np.flatnonzero(out), f"domain {lo.tolist()} to {hi.tolist()} m")
 
-    def check(self, info: SolveInfo | None = None) -> None:
-        """Every guard on the state after a step; ``info`` is that step's pressure-solve report."""
+    def check(self, info: SolveInfo | None = None, *, full: bool = False) -> None:
+        """The guards on the state after a step; ``info`` is that step's pressure-solve report. The checks
+        that read the pairs run every ``interval`` steps, while the oscillation guard is armed, and when
+        ``full`` is set; :attr:`checked_step` is then this step."""
         self.check_basic()
+        step = self.sim.state.step
         if not self.settings.enabled:
+            self.checked_step = step
             return
-        self._walls_check()
-        self._density_check()
+        full = full or step - self.checked_step >= self.settings.interval or self._armed()
+        if full:
+            self._walls_check()
+            self._density_check()
         if info is not None:
             self.unconverged = 0 if info.converged else self.unconverged + 1
             self._note("unconverged_run", self.unconverged)
@@ -336,8 +353,24 @@ class Guards:
                            f"{self.unconverged} consecutive unconverged solves (limit "
                            f"{self.settings.unconverged_solves}); last residual {info.residual:.3g} after "
                            f"{info.iterations} iterations", residual=info.residual)
-        self._noise_check()  # before the energy: a growing checkerboard trips both, the noise says what it is
+        if full:
+            self._noise_check()  # before the energy: a growing checkerboard trips both, the noise says what it is
         self._energy_check()
+        if full:
+            self.checked_step = step
+
+    def _armed(self) -> bool:
+        """Whether the oscillation guard counts this step (checked on every step then): an explicit viscous
+        step above half its limit (:meth:`_oscillation_check`). Only asked on the steps between the
+        interval's checks; when it is not armed there, its count starts again."""
+        if not self._oscillation or self.settings.interval == 1:
+            return False
+        if self.sim.ctx.dt > 0.5 * self.sim.limits().get("viscous", np.inf):
+            return True
+        if self._deviation_before is not None:  # what its own check does below half the limit
+            self._flips[:] = 0
+            self._deviation_before = None
+        return False
 
     def _walls_check(self) -> None:
         if self._walls is None:

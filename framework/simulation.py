@@ -462,9 +462,13 @@ class Simulation:
                     iters += info.iterations
                     solves += 1
                     unconverged += 0 if info.converged else 1
-                    good = st.copy()
+                    if self.guards.checked_step == st.step:
+                        good = st.copy()
                     if progress is not None:
                         progress(st.t, self.end, st.step)
+                if t_event == events[-1] and self.guards.checked_step != st.step:
+                    with self.timer("guards"):  # the end state passes every guard (GuardSettings.interval)
+                        self.guards.check(full=True)
                 st.t = t_event
                 record(t_event)
         except SimulationError as exc:

@@ -108,6 +108,7 @@ time:
   dt: 1.0e-4                 # s, the paper's
   samples: 0.005             # s between front samples
   snapshots: [0.0, 0.1, 0.3, 0.37, 0.6]   # s: the paper's figures 3 (0.1, 0.3, 0.6) and 4 (0.37, 0.6)
+  guards: {interval: 10}   # the checks that read the pairs every 10th step (1 ms): 6-8% of a step each time
 figures: {fields: [mu, p], render: [p, mu]}   # particles coloured by viscosity and by pressure at every snapshot (matplotlib), and pyvista pictures in report.md
 metrics:
   - {name: front_position, length: column_width, attached: 2, report_times: [0.1, 0.3, 0.37, 0.6]}

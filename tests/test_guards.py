@@ -155,6 +155,38 @@ def test_velocity_noise_of_an_explicit_step_past_its_limit_is_caught_before_anyt
     assert [p.name for _, p in read_pvd(folder / "particles.pvd")] == ["particles_00000.vtu"]
 
 
+def test_with_an_interval_the_pair_guards_run_every_so_many_steps_and_on_the_end_state(registry):
+    # the spread block of the test above, checked every 4 steps: found at step 4 (not 1), and the last good
+    # state is the last one every guard passed (the start), not step 3, which only the every-step checks saw
+    x = lattice([0.0, 0.0], [0.2, 0.2], 2 * L0)
+    scene = SceneData(x, np.zeros(len(x), np.int8), L0, [0.0, 0.0], (np.array([-1.0, -1.0]), np.array([1.0, 1.0])))
+    _, result = simulate(registry, scene, dt=1e-4, end=1e-3, guards=GuardSettings(interval=4))
+    d = result.diagnosis
+    assert result.status == "failed" and d["guard"] == "number density collapse" and d["step"] == 4, d
+    assert d["last_good"]["step"] == 0
+    # the still tank, 200 steps checked every 7: the end state (step 200, not a multiple of 7) is checked too,
+    # and the sampled maxima are among the ones every step gives
+    sim, result = simulate(registry, guards=GuardSettings(interval=7))
+    every_step = simulate(registry)[1].extra
+    assert result.status == "finished" and result.steps == 200 and sim.guards.checked_step == 200
+    for name in ("guard_density_high_max", "guard_wall_penetration_max", "guard_noise_max"):
+        assert result.extra[name] <= every_step[name], name
+    assert result.extra["guard_energy_ratio_max"] == every_step["guard_energy_ratio_max"]  # every step, always
+
+
+def test_the_armed_oscillation_guard_checks_every_step_whatever_the_interval(registry):
+    # water at 150 Pa s stepped at 1.46 times its explicit limit (the noise case below): above half the limit
+    # every step is checked, so an interval of 10 stops it at the same step with the same diagnosis
+    study, scene, method = tank(registry)
+    rheology = dataclasses.replace(study.fluid.rheology, params=study.fluid.rheology.params.model_copy(
+        update={"viscosity": 150.0})).create(registry)
+    found = [simulate(registry, scene, method, rheology=rheology, end=0.05, on_limit="continue",
+                      guards=GuardSettings(interval=k))[1].diagnosis for k in (1, 10)]
+    assert found[0]["guard"] == "velocity noise" and found[0]["step"] % 10 != 0, found[0]
+    assert found[1]["guard"] == found[0]["guard"] and found[1]["step"] == found[0]["step"]
+    assert found[1]["last_good"]["step"] == found[0]["step"] - 1
+
+
 def test_the_guards_section_is_validated_with_units(registry):
     from mpsph.errors import StudyError
 
