@@ -469,67 +469,96 @@ def _column_ranges(cx, cy, dx_off, dims, periodic, reach):
 
 
 @nb.njit(cache=True)
-def _candidates_2d(x, cutoff, lo, size, dims, period):
-    """All pairs closer than cutoff in 2D as CSR with ascending rows, from cells at least cutoff/2 wide
-    (a stencil of 5 columns, each one run of consecutive cells in the particles' sorted order) on one
-    thread: the rows are filled by scattering each particle j, in ascending order, into the rows of
-    its neighbours, so they come out sorted. The same pairs as :func:`_query` and :func:`_sort_rows`
-    (the separation is taken as x_i - x_j, whose square is the same, minimum image included)."""
-    n = x.shape[0]
+def _within_2d(points, x, cutoff, lo, size, dims, period, skip_self):
+    """For each of ``points`` (m, 2), the particles x (n, 2) closer than cutoff, as CSR with ascending
+    rows, from cells at least cutoff/2 wide laid over the points (a stencil of 5 columns, each one run
+    of consecutive cells in the points' sorted order) on one thread: one sweep over the particles j in
+    ascending order notes each pair (row, j) as found, and a counting sort by row then fills the rows,
+    which so come out sorted. With ``skip_self`` (points is x) a particle is not its own neighbour. The
+    same pairs as :func:`_query` and :func:`_sort_rows` (the separation is taken as x_i - x_j, whose
+    square is the same, minimum image included). On the flagship at t = 0.3 s (one thread, medians):
+    its 4.4 l0 candidates in 1.3-1.5 ms against 2.0-2.3 for a counting sweep and a filling sweep, and
+    the mirror points' fluid neighbours (walls.GhostVelocities) in 175 us against 1,140 for
+    :func:`points_within` and :func:`_sort_rows`."""
+    m, n = points.shape[0], x.shape[0]
     c2 = cutoff * cutoff
     px, py = period[0], period[1]
     periodic = (px > 0.0, py > 0.0)
-    cell = np.empty((n, 2), dtype=np.int64)
-    keys = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        for a in range(2):
-            cell[i, a] = _cell_of(x[i, a], lo[a], size[a], dims[a], period[a] > 0.0)
-        keys[i] = cell[i, 0] * dims[1] + cell[i, 1]
+    keys = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        keys[i] = (_cell_of(points[i, 0], lo[0], size[0], dims[0], px > 0.0) * dims[1]
+                   + _cell_of(points[i, 1], lo[1], size[1], dims[1], py > 0.0))
     ncell = dims[0] * dims[1]
     start = np.zeros(ncell + 1, dtype=np.int64)
-    for i in range(n):
+    for i in range(m):
         start[keys[i] + 1] += 1
     for c in range(ncell):
         start[c + 1] += start[c]
     fill = start[:ncell].copy()
-    order = np.empty(n, dtype=np.int64)
-    xs = np.empty((n, 2))
-    for i in range(n):  # a counting sort: each cell's particles in ascending order
+    order = np.empty(m, dtype=np.int64)
+    xs = np.empty((m, 2))
+    for i in range(m):  # a counting sort: each cell's points in ascending order
         s = fill[keys[i]]
         order[s] = i
-        xs[s, 0], xs[s, 1] = x[i, 0], x[i, 1]
+        xs[s, 0], xs[s, 1] = points[i, 0], points[i, 1]
         fill[keys[i]] += 1
-    counts = np.zeros(n + 1, dtype=np.int64)
-    indptr = counts
-    indices = np.empty(0, dtype=np.int64)
-    for sweep in range(2):
-        if sweep == 1:
-            indptr = np.cumsum(counts)
-            indices = np.empty(indptr[n], dtype=np.int64)
-            pos = indptr[:n].copy()
-        for j in range(n):
-            xj, yj = x[j, 0], x[j, 1]
-            for off in range(-2, 3):
-                f0, l0, f1, l1 = _column_ranges(cell[j, 0], cell[j, 1], off, dims, periodic, 2)
-                for first, last in ((f0, l0), (f1, l1)):
-                    if first > last:
+    # one sweep writes each pair's row as it is found (j ascending); a counting sort by row then gives
+    # the rows, each still ascending in j
+    rows = np.empty(max(64 * m, 1024), dtype=np.int64)  # untouched pages cost nothing; grown if short
+    cols = np.empty(rows.shape[0], dtype=np.int64)
+    runs = np.empty(20, dtype=np.int64)  # a particle's up to ten runs of the points' sorted order
+    k = 0
+    for j in range(n):
+        xj, yj = x[j, 0], x[j, 1]
+        cx = _cell_of(xj, lo[0], size[0], dims[0], px > 0.0)
+        cy = _cell_of(yj, lo[1], size[1], dims[1], py > 0.0)
+        nr, most = 0, 0
+        for off in range(-2, 3):
+            f0, l0, f1, l1 = _column_ranges(cx, cy, off, dims, periodic, 2)
+            if f0 <= l0:
+                runs[nr], runs[nr + 1] = start[f0], start[l0 + 1]
+                most += runs[nr + 1] - runs[nr]
+                nr += 2
+            if f1 <= l1:
+                runs[nr], runs[nr + 1] = start[f1], start[l1 + 1]
+                most += runs[nr + 1] - runs[nr]
+                nr += 2
+        if k + most > rows.shape[0]:  # room for every point the stencil holds
+            grow = max(k + most, 2 * rows.shape[0])
+            rows = np.concatenate((rows[:k], np.empty(grow - k, dtype=np.int64)))
+            cols = np.concatenate((cols[:k], np.empty(grow - k, dtype=np.int64)))
+        for q in range(0, nr, 2):
+            for s in range(np.uint64(runs[q]), np.uint64(runs[q + 1])):
+                dx, dy = xs[s, 0] - xj, xs[s, 1] - yj
+                if px > 0.0:
+                    dx -= px * np.floor(dx / px + 0.5)
+                if py > 0.0:
+                    dy -= py * np.floor(dy / py + 0.5)
+                if dx * dx + dy * dy < c2:
+                    i = order[s]
+                    if skip_self and i == j:
                         continue
-                    for s in range(np.uint64(start[first]), np.uint64(start[last + 1])):
-                        dx, dy = xs[s, 0] - xj, xs[s, 1] - yj
-                        if px > 0.0:
-                            dx -= px * np.floor(dx / px + 0.5)
-                        if py > 0.0:
-                            dy -= py * np.floor(dy / py + 0.5)
-                        if dx * dx + dy * dy < c2:
-                            i = order[s]
-                            if i == j:
-                                continue
-                            if sweep == 0:
-                                counts[i + 1] += 1
-                            else:
-                                indices[pos[i]] = j
-                                pos[i] += 1
+                    rows[k] = i
+                    cols[k] = j
+                    k += 1
+    indptr = np.zeros(m + 1, dtype=np.int64)
+    for q in range(k):
+        indptr[rows[q] + 1] += 1
+    for i in range(m):
+        indptr[i + 1] += indptr[i]
+    pos = indptr[:m].copy()
+    indices = np.empty(k, dtype=np.int64)
+    for q in range(k):
+        i = rows[q]
+        indices[pos[i]] = cols[q]
+        pos[i] += 1
     return indptr, indices
+
+
+@nb.njit(cache=True)
+def _candidates_2d(x, cutoff, lo, size, dims, period):
+    """All pairs closer than cutoff in 2D as CSR with ascending rows (:func:`_within_2d` of x and x)."""
+    return _within_2d(x, x, cutoff, lo, size, dims, period, True)
 
 
 def _grid(x: np.ndarray, cutoff: float, period: np.ndarray, origin: np.ndarray):
@@ -574,19 +603,42 @@ def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> 
     return indptr, indices
 
 
+@nb.njit(cache=True)
+def _half_grid(x, cutoff, period, origin):
+    """(lo, size, dims, status) of :func:`_half_cells` in one pass (NumPy's calls on these few values took
+    110 us): status 0 a dense grid, 1 a periodic length under 3 cutoffs, 2 a sparse one."""
+    n, d = x.shape
+    half = 0.5 * cutoff
+    lo, size = np.empty(d), np.empty(d)
+    dims = np.empty(d, dtype=np.int64)
+    cells = 1.0
+    for a in range(d):
+        if period[a] > 0.0:
+            if period[a] < 3 * cutoff:
+                return lo, size, dims, 1
+            lo[a] = origin[a]
+            f = np.floor(period[a] / half)
+        else:
+            low, high = np.inf, -np.inf
+            for i in range(n):
+                low = min(low, x[i, a])
+                high = max(high, x[i, a])
+            lo[a] = low - 1e-9 * cutoff
+            f = np.floor((high - lo[a]) / half) + 1
+        cells *= f
+        dims[a] = np.int64(f)
+        size[a] = period[a] / dims[a] if period[a] > 0.0 else half
+    return lo, size, dims, 0 if cells <= 8 * n + 1024 else 2
+
+
 def _half_cells(x: np.ndarray, cutoff: float, period: np.ndarray, origin: np.ndarray):
     """(lo, size, dims) of a dense grid of cells at least cutoff/2 wide, or None where it would be
     sparse (a particle far away: :func:`_grid` then searches sorted keys)."""
-    periodic = period > 0
-    if np.any(periodic & (period < 3 * cutoff)):
+    lo, size, dims, status = _half_grid(x, float(cutoff), period, origin)
+    if status == 1:
+        periodic = period > 0
         raise ValueError(f"a periodic length {period[periodic].min()} m is shorter than 3 cutoffs ({3 * cutoff} m)")
-    half = 0.5 * cutoff
-    lo = np.where(periodic, origin, x.min(axis=0) - 1e-9 * cutoff)
-    dims = np.where(periodic, np.floor(period / half), np.floor((x.max(axis=0) - lo) / half) + 1)
-    if np.prod(dims) > 8 * x.shape[0] + 1024:
-        return None
-    dims = dims.astype(np.int64)
-    return lo, np.where(periodic, period / dims, half), dims
+    return None if status == 2 else (lo, size, dims)
 
 
 def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None, origin=None):
@@ -601,6 +653,25 @@ def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None,
         raise ValueError("neighbour search got non-finite positions")
     period, origin = _periods(period, origin, d)
     return _query(points, x, float(cutoff), *_grid(x, cutoff, period, origin), period, False)
+
+
+def candidates_near(points: np.ndarray, x: np.ndarray, cutoff: float, period=None, origin=None):
+    """For each of ``points`` (m, d), the particles x (n, d) closer than cutoff (m), as CSR (indptr,
+    indices) with each row in ascending order: in 2D filled in that order (:func:`_within_2d`, cells
+    laid over the points), else :func:`points_within` with its rows sorted."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    m, d = points.shape
+    if d == 2 and m > 0 and x.shape[0] > 0:
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
+            raise ValueError("neighbour search got non-finite positions")
+        period_, origin_ = _periods(period, origin, d)
+        half = _half_cells(points, float(cutoff), period_, origin_)
+        if half is not None:
+            return _within_2d(points, x, float(cutoff), *half, period_, False)
+    indptr, indices, _ = points_within(points, x, cutoff, period, origin)
+    _sort_rows(indptr, indices)
+    return indptr, indices
 
 
 # A request whose largest radius plus the skin is below this fraction of the search radius plus the

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .neighbours import _image, _max_displacement2, _periods, _sort_rows, points_within, separation_2d
+from .neighbours import _image, _max_displacement2, _periods, candidates_near, points_within, separation_2d
 from .state import DUMMY, FLUID, WALL
 
 TREATMENTS = ("no_slip", "mirror", "free_slip")
@@ -162,10 +162,9 @@ class GhostVelocities:
 
     def _candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._cand is None or _max_displacement2(x, self._cand[0]) > (0.5 * self.skin) ** 2:
-            indptr, local, _ = points_within(self.points, x[self.fluid], self.support + self.skin,
-                                             self.period, self.origin)
-            indices = self.fluid[local]
-            _sort_rows(indptr, indices)
+            indptr, local = candidates_near(self.points, x[self.fluid], self.support + self.skin,
+                                            self.period, self.origin)
+            indices = self.fluid[local]  # ascending, as the fluid's indices are
             self._cand = (x.copy(), indptr, indices)
             self.builds += 1
         return self._cand[1], self._cand[2]

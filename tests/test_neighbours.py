@@ -275,6 +275,24 @@ def test_the_2d_candidate_build_is_the_general_one_to_the_bit(seed, px, py, cuto
     assert np.array_equal(got[0], indptr) and np.array_equal(got[1], indices)
 
 
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), px=st.booleans(), py=st.booleans(), cutoff=st.floats(0.05, 1.0 / 3.0))
+def test_candidates_near_points_are_the_general_search_with_sorted_rows(seed, px, py, cutoff):
+    """neighbours.candidates_near in 2D (cells over the points, each particle scattered into the rows of the
+    points near it) gives the rows of points_within, sorted, exactly: particles beyond the points' extent on an
+    open axis, periodic axes and unwrapped positions included."""
+    from mpsph.neighbours import _sort_rows, candidates_near, points_within
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(0.25, 0.75, (80, 2))  # the particles spread wider than the points
+    x = rng.uniform(0.0, 1.0, (300, 2))
+    period = np.array([1.0 if px else 0.0, 1.0 if py else 0.0])
+    x[:, period > 0] += rng.integers(-2, 3, (300, int(np.sum(period > 0))))  # unwrapped images
+    indptr, indices, _ = points_within(points, x, cutoff, period, np.zeros(2))
+    _sort_rows(indptr, indices)
+    got = candidates_near(points, x, cutoff, period, np.zeros(2))
+    assert np.array_equal(got[0], indptr) and np.array_equal(got[1], indices) and indices.size > 0
+
+
 def test_periods_or_none_remembers_only_read_only_arrays():
     """The pair loops' period argument: None without a periodic axis, else the periods; the answer for a
     read-only array (a step's Pairs.period) is kept, one that can still change is looked at every call."""
