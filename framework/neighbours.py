@@ -488,20 +488,10 @@ def _within_2d(points, x, cutoff, lo, size, dims, period, skip_self):
     for i in range(m):
         keys[i] = (_cell_of(points[i, 0], lo[0], size[0], dims[0], px > 0.0) * dims[1]
                    + _cell_of(points[i, 1], lo[1], size[1], dims[1], py > 0.0))
-    ncell = dims[0] * dims[1]
-    start = np.zeros(ncell + 1, dtype=np.int64)
-    for i in range(m):
-        start[keys[i] + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:ncell].copy()
-    order = np.empty(m, dtype=np.int64)
+    start, order = _buckets(keys, np.arange(m), dims[0] * dims[1])  # each cell's points in ascending order
     xs = np.empty((m, 2))
-    for i in range(m):  # a counting sort: each cell's points in ascending order
-        s = fill[keys[i]]
-        order[s] = i
-        xs[s, 0], xs[s, 1] = points[i, 0], points[i, 1]
-        fill[keys[i]] += 1
+    for s in range(m):
+        xs[s, 0], xs[s, 1] = points[order[s], 0], points[order[s], 1]
     # one sweep writes each pair's row as it is found (j ascending); a counting sort by row then gives
     # the rows, each still ascending in j
     rows = np.empty(max(64 * m, 1024), dtype=np.int64)  # untouched pages cost nothing; grown if short
@@ -541,18 +531,25 @@ def _within_2d(points, x, cutoff, lo, size, dims, period, skip_self):
                     rows[k] = i
                     cols[k] = j
                     k += 1
-    indptr = np.zeros(m + 1, dtype=np.int64)
+    return _buckets(rows[:k], cols[:k], m)
+
+
+@nb.njit(cache=True)
+def _buckets(keys, values, nkeys):
+    """A counting sort of ``values`` by ``keys`` (each in 0..nkeys-1), stable: (start, sorted), start[c]
+    where key c's run begins in sorted."""
+    k = keys.shape[0]
+    start = np.zeros(nkeys + 1, dtype=np.int64)
     for q in range(k):
-        indptr[rows[q] + 1] += 1
-    for i in range(m):
-        indptr[i + 1] += indptr[i]
-    pos = indptr[:m].copy()
-    indices = np.empty(k, dtype=np.int64)
+        start[keys[q] + 1] += 1
+    for c in range(nkeys):
+        start[c + 1] += start[c]
+    fill = start[:nkeys].copy()
+    out = np.empty(k, dtype=np.int64)
     for q in range(k):
-        i = rows[q]
-        indices[pos[i]] = cols[q]
-        pos[i] += 1
-    return indptr, indices
+        out[fill[keys[q]]] = values[q]
+        fill[keys[q]] += 1
+    return start, out
 
 
 @nb.njit(cache=True)
