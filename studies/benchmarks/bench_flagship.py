@@ -71,7 +71,7 @@ def _simulation(study, registry, method: str, spacing: float):
     # viscous limit (at l0 = 2.1 mm and below the fixed 1e-4 s is above it and a run would refuse it)
     sim = Simulation(scene, density=study.fluid.density, rheology=study.fluid.rheology.create(registry),
                      method=build_method(study.methods[method], registry), dt=study.time.dt, end=study.time.end,
-                     policy="adaptive")
+                     policy="adaptive", guards=study.time.guards)  # the study's guards, as a run checks them
     return scene, sim
 
 

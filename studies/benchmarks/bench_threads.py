@@ -81,7 +81,8 @@ def stages(method: str, spacing: float, start: float, blocks: int, block: int, t
     study = load_study(STUDY, registry)
     scene = study.scene.create(registry).build(spacing)
     sim = Simulation(scene, density=study.fluid.density, rheology=study.fluid.rheology.create(registry),
-                     method=build_method(study.methods[method], registry), dt=study.time.dt, end=1e9)
+                     method=build_method(study.methods[method], registry), dt=study.time.dt, end=1e9,
+                     guards=study.time.guards)
     numba.set_num_threads(1)
     while sim.state.t < start - 1e-9:
         sim.advance(start)
