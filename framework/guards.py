@@ -360,16 +360,16 @@ class Guards:
             self.checked_step = step
 
     def _armed(self) -> bool:
-        """Whether the oscillation guard counts this step (checked on every step then): an explicit viscous
-        step above half its limit (:meth:`_oscillation_check`). Only asked on the steps between the
-        interval's checks; when it is not armed there, its count starts again."""
-        if not self._oscillation or self.settings.interval == 1:
+        """Whether the oscillation guard counts this step (every check runs then): an explicit viscous step
+        above half its limit, at the viscosity of this state. Below it the guard is disarmed: its count
+        starts again (the explicit step's fastest mode, 1 - 2 dt/dt_lim, keeps its sign: it cannot ring)."""
+        if not self._oscillation:
             return False
         if self.sim.ctx.dt > 0.5 * self.sim.limits().get("viscous", np.inf):
             return True
-        if self._deviation_before is not None:  # what its own check does below half the limit
-            self._flips[:] = 0
-            self._deviation_before = None
+        self._flips[:] = 0
+        self._deviation_before = None
+        self._note("oscillation_steps", 0)
         return False
 
     def _walls_check(self) -> None:
@@ -488,13 +488,7 @@ class Guards:
         return float(np.sqrt(dev2 / count)), float(np.sqrt(mean2 / count)), now
 
     def _oscillation_check(self, now: np.ndarray) -> None:
-        if not self._oscillation:
-            return
-        if self.sim.ctx.dt <= 0.5 * self.sim.limits().get("viscous", np.inf):
-            # the explicit viscous step's fastest mode, 1 - 2 dt/dt_lim, keeps its sign: it cannot ring
-            self._flips[:] = 0
-            self._deviation_before = None
-            self._note("oscillation_steps", 0)
+        if not self._armed():
             return
         before, self._deviation_before = self._deviation_before, now
         if before is None:
