@@ -581,12 +581,16 @@ def _grid(x: np.ndarray, cutoff: float, period: np.ndarray, origin: np.ndarray):
     return lo, size, dims, order, keys[order], cell_start, dense
 
 
+def _check_finite(*positions: np.ndarray) -> None:
+    if not all(np.all(np.isfinite(p)) for p in positions):
+        raise ValueError("neighbour search got non-finite positions")
+
+
 def build_candidates(x: np.ndarray, cutoff: float, period=None, origin=None) -> tuple[np.ndarray, np.ndarray]:
     """All pairs (i, j), j != i, with |x_j - x_i| < cutoff (minimum image along periodic axes), as CSR
     with each row's columns in ascending order."""
     x = np.ascontiguousarray(x, dtype=np.float64)
-    if not np.all(np.isfinite(x)):
-        raise ValueError("neighbour search got non-finite positions")
+    _check_finite(x)
     n, d = x.shape
     period, origin = _periods(period, origin, d)
     if n == 0:
@@ -646,8 +650,7 @@ def points_within(points: np.ndarray, x: np.ndarray, cutoff: float, period=None,
     m, d = points.shape
     if x.shape[0] == 0 or m == 0:
         return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
-        raise ValueError("neighbour search got non-finite positions")
+    _check_finite(x, points)
     period, origin = _periods(period, origin, d)
     return _query(points, x, float(cutoff), *_grid(x, cutoff, period, origin), period, False)
 
@@ -660,8 +663,7 @@ def candidates_near(points: np.ndarray, x: np.ndarray, cutoff: float, period=Non
     x = np.ascontiguousarray(x, dtype=np.float64)
     m, d = points.shape
     if d == 2 and m > 0 and x.shape[0] > 0:
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
-            raise ValueError("neighbour search got non-finite positions")
+        _check_finite(x, points)
         period_, origin_ = _periods(period, origin, d)
         half = _half_cells(points, float(cutoff), period_, origin_)
         if half is not None:
