@@ -12,12 +12,21 @@ Two back ends:
   (S. C. Eisenstat, SIAM J. Sci. Stat. Comput. 2 (1981) 1-4): CG runs on the split system
   H L~^-1 A U~^-1 H, L~ = D/omega + L, U~ = D/omega + U, H = (D/omega)^1/2, whose product is one
   backward and one forward triangular sweep (one pass over the matrix, as one SpMV), and it takes
-  about half Jacobi-CG's iterations. Serial (the sweeps are): the small systems' choice.
+  about half Jacobi-CG's iterations. Serial (the sweeps are).
+* ``"dilu"``: the same CG with M = (D~ + L) D~^-1 (D~ + U), D~ the diagonal of a relaxed modified
+  D-ILU factorisation (R. Barrett et al., *Templates for the Solution of Linear Systems*, SIAM 1994,
+  section 3.4.2: D-ILU, the only fill kept on the diagonal, and Eisenstat's trick for it; I.
+  Gustafsson, BIT 18 (1978) 142-156: the modified factorisation, which keeps A's row sums; O.
+  Axelsson & G. Lindskog, Numer. Math. 48 (1986) 479-498: relaxed between the two by
+  ``DILU_RELAXATION``). The same cost an iteration as ``"ssor"``, and a pass over the lower triangle
+  more a solve (about one iteration's time), for 0.82-0.96 of SSOR-CG's iterations on the flagship's
+  pressure systems: it pays where SSOR-CG needs many iterations (ISPH's systems).
 * ``"amg"``: CG preconditioned with a smoothed-aggregation AMG V-cycle (``mpsph.amg``: pyamg
   builds the hierarchy, the cycle and the CG loop run in numba). Its iteration count hardly grows
   with the size, so it wins for large systems.
 
-``"auto"`` picks ``"ssor"`` below ``AUTO_AMG_THRESHOLD`` unknowns and ``"amg"`` from there on.
+``"auto"`` picks ``"amg"`` from ``AUTO_AMG_THRESHOLD`` unknowns on and ``"ssor"`` below, which an
+``SPDSolver`` replaces by ``"dilu"`` while its recent solves needed more than ``DILU_ABOVE`` iterations.
 """
 from __future__ import annotations
 
@@ -32,7 +41,7 @@ import scipy.sparse as sp
 if TYPE_CHECKING:
     from .amg import Hierarchy
 
-PRECONDITIONERS = ("auto", "amg", "ssor", "jacobi", "none")
+PRECONDITIONERS = ("auto", "amg", "dilu", "ssor", "jacobi", "none")
 
 # "auto" uses AMG from this many unknowns on. Measured on the flagship dam break's pressure systems
 # (30 consecutive steps replayed through SPDSolver, set-up amortised as it builds: once here; rtol
@@ -60,6 +69,21 @@ AUTO_AMG_THRESHOLD = 5_000
 # xiang_chen_fs31 17.4/16.2, xiang_chen_split 14.4/13.2, isph 38.4/35.3, isph_split 36.0/32.5, the
 # fronts at 0.6 s within 2e-5 of each other.
 SSOR_OMEGA = 1.4
+
+# The relaxation alpha of the "dilu" preconditioner (0: D-ILU, 1: modified D-ILU). Thirty recorded
+# flagship pressure systems a method (ten consecutive from t = 0.1, 0.3 and 0.5 s, the study's
+# tolerances, warm starts as in the run), mean CG iterations for alpha = 0 / 0.5 / 0.8 / 0.9 / 0.95 /
+# 0.98 / 1: traditional_mps 13.6/11.8/10.2/9.4/9.5/10.4/13.2, isph 42.8/37.6/32.5/30.4/29.9/31.7/59.3,
+# against SSOR-CG's 10.9 and 36.2 (docs/performance.md, twelfth session). The diagonal divided by an
+# omega > 1 as in SSOR (1.1, 1.2) made some D~_i negative on most of these systems.
+DILU_RELAXATION = 0.95
+
+# An SPDSolver with "auto" solves its small systems by D-ILU-CG instead of SSOR-CG while the mean
+# iterations of its last ten solves exceed this. Inside flagship runs (t = 0.3 s, one thread, blocks of
+# 20 steps alternating between the two in one process, medians of 15): ISPH 36.0 -> 29.7 iterations a
+# step, the solve 0.86 and the step 0.95 of SSOR's; classic MPS 9.3 -> 8.9, the solve 1.02 (the
+# extra pass costs more than the iterations it saves); xiang_chen 1.04.
+DILU_ABOVE = 20
 
 # The numba CG runs the SpMV rows in parallel (prange) from this many stored entries on, when
 # numba has more than one thread. Speed-up of a whole solve on 2 threads (3 runs, idle machine):
@@ -265,7 +289,7 @@ def _residual(indptr, indices, data, b, x, r):
 
 @nb.njit(cache=True)
 def _upper_solve(indptr, indices, data, at, dinv, w, t):
-    """t = U~^-1 w (U~ = D/omega + U, ``dinv`` = omega/d_i), rows backwards; each row's entries from
+    """t = U~^-1 w (U~ = D~ + U, ``dinv`` = 1/D~_i: omega/d_i for SSOR), rows backwards; each row's entries from
     its end, so that the neighbour just solved for (column i + 1, last in a sorted row) comes last
     in the sum and the next row waits the least (with the multiplication by omega/d_i instead of a
     division, the whole SSOR-CG solve of a flagship pressure system took 1.09 ms instead of 1.98)."""
@@ -280,16 +304,8 @@ def _upper_solve(indptr, indices, data, at, dinv, w, t):
 
 @nb.njit(cache=True)
 def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
-    """CG with the SSOR preconditioner by Eisenstat's trick (module docstring), from x0.
-
-    ``at`` holds each row's diagonal position (:func:`_inverse_diagonal`; rows sorted). CG runs on
-    z = H^-1 U~ x with the residual rh = H L~^-1 r; with t = U~^-1 H p the product is
-    H (t + L~^-1 (H p - (2 - omega) (D/omega) t)). The stopping test is on the true residual
-    |b - A x| <= rtol |b|: CG watches |rh| scaled by |r|/|rh| as last measured, and when that says
-    converged, x is formed and its residual computed (once per solve, as a rule); if it is not yet
-    below the tolerance the ratio is updated and CG goes on. Returns (x, iterations, converged,
-    |b - A x| / |b| as measured at the end, or -1 where it was not: breakdown, the iteration limit).
-    """
+    """CG preconditioned by SSOR, D~ = D/omega (:func:`_eisenstat_pcg`; ``at``: each row's diagonal
+    position, :func:`_inverse_diagonal`)."""
     n = b.shape[0]
     dinv = np.empty(n)  # omega / d_i
     h = np.empty(n)     # (d_i / omega)^1/2
@@ -298,6 +314,67 @@ def _ssor_pcg(indptr, indices, data, at, b, x0, omega, rtol, maxiter):
         dinv[i] = omega / data[np.uint64(at[i])]
         h[i] = np.sqrt(1.0 / dinv[i])
         kd[i] = (2.0 - omega) / dinv[i]
+    return _eisenstat_pcg(indptr, indices, data, at, dinv, h, kd, b, x0, rtol, maxiter)
+
+
+@nb.njit(cache=True)
+def _dilu_diagonal(indptr, indices, data, at, alpha):
+    """(1/D~, D~^1/2, 2 D~ - D, all D~_i > 0) of the relaxed modified D-ILU (module docstring):
+    D~_i = a_ii - sum_{j<i} a_ij ((1 - alpha) a_ji + alpha s_j) / D~_j, s_j the sum of row j's
+    entries right of its diagonal (alpha = 0: D-ILU, diag(M) = diag(A); alpha = 1: M's row sums are
+    A's), for a symmetric A. One pass over the lower triangle, in order; it stops at the first D~_i
+    not > 0, which for an SPD M-matrix (the particle Laplacians) does not happen."""
+    n = at.shape[0]
+    dinv = np.empty(n)
+    h = np.empty(n)
+    kd = np.empty(n)
+    g = np.empty(n)  # alpha s_j / D~_j
+    for i in range(n):
+        s = 0.0
+        for k in range(np.uint64(at[i] + 1), np.uint64(indptr[i + 1])):
+            s += data[k]
+        g[i] = alpha * s
+    keep = 1.0 - alpha
+    for i in range(n):
+        d = data[np.uint64(at[i])]
+        t = d
+        for k in range(np.uint64(indptr[i]), np.uint64(at[i])):
+            j = np.uint64(indices[k])
+            a = data[k]
+            t -= a * (keep * a * dinv[j] + g[j])  # a_ji = a_ij
+        if not (t > 0.0 and t < np.inf):
+            return dinv, h, kd, False
+        dinv[i] = 1.0 / t
+        g[i] *= dinv[i]
+        h[i] = np.sqrt(t)
+        kd[i] = 2.0 * t - d
+    return dinv, h, kd, True
+
+
+@nb.njit(cache=True)
+def _dilu_pcg(indptr, indices, data, at, b, x0, alpha, rtol, maxiter):
+    """CG preconditioned by the relaxed modified D-ILU (:func:`_dilu_diagonal`, :func:`_eisenstat_pcg`);
+    the iterations returned as -1 (nothing solved) where a D~_i is not > 0."""
+    dinv, h, kd, ok = _dilu_diagonal(indptr, indices, data, at, alpha)
+    if not ok:
+        return x0.copy(), -1, False, -1.0
+    return _eisenstat_pcg(indptr, indices, data, at, dinv, h, kd, b, x0, rtol, maxiter)
+
+
+@nb.njit(cache=True)
+def _eisenstat_pcg(indptr, indices, data, at, dinv, h, kd, b, x0, rtol, maxiter):
+    """CG preconditioned by M = (D~ + L) D~^-1 (D~ + U) by Eisenstat's trick (module docstring), from x0.
+
+    ``at`` holds each row's diagonal position (rows sorted); ``dinv`` = 1/D~, ``h`` = D~^1/2 and ``kd``
+    = 2 D~ - D per row (:func:`_ssor_pcg`, :func:`_dilu_pcg`). CG runs on z = H^-1 U~ x with the
+    residual rh = H L~^-1 r (L~ = D~ + L, U~ = D~ + U, H = D~^1/2); with t = U~^-1 H p the product is
+    H (t + L~^-1 (H p - K t)). The stopping test is on the true residual
+    |b - A x| <= rtol |b|: CG watches |rh| scaled by |r|/|rh| as last measured, and when that says
+    converged, x is formed and its residual computed (once per solve, as a rule); if it is not yet
+    below the tolerance the ratio is updated and CG goes on. Returns (x, iterations, converged,
+    |b - A x| / |b| as measured at the end, or -1 where it was not: breakdown, the iteration limit).
+    """
+    n = b.shape[0]
     bb = _squared_norm(b)
     if bb == 0.0:  # x = 0
         return np.zeros(n), 0, True, 0.0
@@ -470,11 +547,17 @@ def _as_csr(A, n: int) -> sp.csr_matrix:
 
 
 def _numba_cg(A: sp.csr_matrix, b, x0, rtol, maxiter, kind: str) -> LinearSolve:
-    """CG in numba: SSOR- ("ssor") or Jacobi-preconditioned ("jacobi"), or unpreconditioned ("none")."""
+    """CG in numba: D-ILU- ("dilu"), SSOR- ("ssor") or Jacobi-preconditioned ("jacobi"), or
+    unpreconditioned ("none"). Where D-ILU finds a D~_i not > 0 (a matrix that is not an M-matrix),
+    the solve is SSOR-CG's."""
     args = (A.indptr, A.indices, A.data)
-    if kind == "ssor":
-        x, iterations, converged, residual = _ssor_pcg(*args, diagonal_of(A)[1], b, x0, SSOR_OMEGA,
-                                                       float(rtol), int(maxiter))
+    if kind in ("dilu", "ssor"):
+        at = diagonal_of(A)[1]
+        iterations = -1
+        if kind == "dilu":
+            x, iterations, converged, residual = _dilu_pcg(*args, at, b, x0, DILU_RELAXATION, float(rtol), int(maxiter))
+        if iterations < 0:
+            x, iterations, converged, residual = _ssor_pcg(*args, at, b, x0, SSOR_OMEGA, float(rtol), int(maxiter))
         if residual < 0.0:  # not measured at the exit (the solve's own check measured it otherwise)
             residual = _relative_residual(*args, b, x)
         return LinearSolve(x, int(iterations), float(residual), bool(converged))
@@ -527,6 +610,8 @@ class SPDSolver:
         self._age = 0
         self._base_iterations = 0
         self._last: np.ndarray | None = None
+        self._recent: list[int] = []  # the iterations of the last ten solves ("auto": SSOR or D-ILU)
+        self._used: str | None = None  # the preconditioner of the last solve
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None) -> LinearSolve:
         """Solve A x = b to the relative residual ``rtol``, from x0 or the previous solution."""
@@ -551,12 +636,17 @@ class SPDSolver:
                 self._build(A)
                 self._base_iterations = max(out.iterations, 1)
         self._before, self._last = self._last, out.x
+        self._recent = self._recent[-9:] + [out.iterations]
         return out
 
     def _solve(self, A, b, x0) -> LinearSolve:
-        if self._active == "amg":
+        kind = self._active
+        if kind == "ssor" and self.kind == "auto" and sum(self._recent) > DILU_ABOVE * max(len(self._recent), 1):
+            kind = "dilu"
+        self._used = kind
+        if kind == "amg":
             return _amg_cg(A, b, x0, self.rtol, self.maxiter, self._M)
-        return _numba_cg(A, b, x0, self.rtol, self.maxiter, self._active)
+        return _numba_cg(A, b, x0, self.rtol, self.maxiter, kind)
 
     def _build(self, A: sp.csr_matrix) -> None:
         self._active = _resolve(self.kind, A.shape[0])

@@ -435,8 +435,8 @@ class ISPHPressure(mpsph.PressureSolver):
             "x^n + dt u^{n+1} (the positions whose density the PPE corrected)")
         rtol: float = mpsph.param(1e-8, unit="1", gt=0.0, lt=1.0, description="relative residual of the CG solve")
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
-        preconditioner: Literal["auto", "amg", "ssor", "jacobi", "none"] = mpsph.param(
-            "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, SSOR, Jacobi, none, or auto by size")
+        preconditioner: Literal["auto", "amg", "dilu", "ssor", "jacobi", "none"] = mpsph.param(
+            "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, D-ILU, SSOR, Jacobi, none, or auto by size")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)

@@ -164,7 +164,7 @@ def test_breakdown_on_indefinite_matrix_reports_not_converged():
     A = sp.csr_matrix(np.diag([1.0, -1.0]))
     out = solve_spd(A, np.ones(2), preconditioner="none")
     assert not out.converged
-    for kind in ("jacobi", "ssor"):
+    for kind in ("jacobi", "ssor", "dilu"):
         with pytest.raises(ValueError, match="positive diagonal"):
             solve_spd(A, np.ones(2), preconditioner=kind)
 
@@ -187,6 +187,75 @@ def test_ssor_cg_is_cg_preconditioned_by_ssor(iterations):
     x, done, converged, residual = linalg._ssor_pcg(A.indptr, A.indices, A.data, at, b, x0, w, 1e-300, iterations)
     assert done == iterations and not converged and residual == -1.0  # not measured at the limit
     np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def dilu_diagonal_reference(A: sp.csr_matrix, alpha: float) -> np.ndarray:
+    """D~ of the relaxed modified D-ILU from its definition, densely, row by row: M = (D~ + L) D~^-1 (D~ + U),
+    D~_i = a_ii - (L D~^-1 U)_ii - alpha (the rest of row i of L D~^-1 U: the fill that D-ILU drops)."""
+    B = A.toarray()
+    n = B.shape[0]
+    L, U = np.tril(B, -1), np.triu(B, 1)
+    dt = np.zeros(n)
+    for i in range(n):
+        # (L D~^-1 U)_ik for k <= i uses only the D~_j, j < i, already known
+        row = (L[i, :i] / dt[:i]) @ U[:i, :]
+        fill = row.sum() - row[i]  # the entries off the diagonal, which M has and A does not
+        dt[i] = B[i, i] - row[i] - alpha * fill
+    return dt
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_dilu_diagonal_keeps_the_diagonal_or_the_row_sums(alpha):
+    """The one-pass recurrence gives the D~ of the definition; with alpha = 0 M's diagonal is A's, with
+    alpha = 1 M's row sums are A's (Gustafsson's modification)."""
+    A = linalg._as_csr(with_identity_rows(grid_laplacian(9, shift=0.0), np.arange(0, 81, 10)), 81)
+    at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
+    dinv, h, kd, ok = linalg._dilu_diagonal(A.indptr, A.indices, A.data, at, alpha)
+    assert ok
+    dt = 1.0 / dinv
+    np.testing.assert_allclose(dt, dilu_diagonal_reference(A, alpha), rtol=1e-12)
+    np.testing.assert_allclose(h, np.sqrt(dt), rtol=1e-15)
+    np.testing.assert_allclose(kd, 2 * dt - A.diagonal(), rtol=1e-12, atol=1e-12 * A.diagonal().max())
+    Dt = sp.diags(dt)
+    M = ((Dt + sp.tril(A, -1)) @ sp.diags(dinv) @ (Dt + sp.triu(A, 1))).toarray()
+    tol = 1e-12 * A.diagonal().max()  # round-off of the products
+    if alpha == 0.0:
+        np.testing.assert_allclose(np.diag(M), A.diagonal(), rtol=0, atol=tol)
+    if alpha == 1.0:
+        np.testing.assert_allclose(M.sum(axis=1), A.sum(axis=1).A1, rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("iterations", [1, 3, 8])
+def test_dilu_cg_is_cg_preconditioned_by_dilu(iterations):
+    """Eisenstat's form with the D-ILU diagonal gives the iterates of CG preconditioned by
+    M = (D~ + L) D~^-1 (D~ + U) (up to round-off)."""
+    A = linalg._as_csr(with_identity_rows(grid_laplacian(14, shift=0.05), np.arange(0, 196, 13)), 196)
+    n = A.shape[0]
+    b = np.random.default_rng(19).standard_normal(n)
+    x0 = np.random.default_rng(20).standard_normal(n)
+    Dt = sp.diags(dilu_diagonal_reference(A, linalg.DILU_RELAXATION))
+    lower, upper = (sp.tril(A, -1) + Dt).tocsr(), (sp.triu(A, 1) + Dt).tocsr()
+    def apply_inverse(r):
+        return spla.spsolve_triangular(upper, Dt @ spla.spsolve_triangular(lower, r, lower=True), lower=False)
+    M = spla.LinearOperator((n, n), matvec=apply_inverse, dtype=np.float64)
+    expected, _ = spla.cg(A, b, x0=x0, rtol=1e-300, atol=0.0, maxiter=iterations, M=M)
+    at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
+    x, done, converged, residual = linalg._dilu_pcg(A.indptr, A.indices, A.data, at, b, x0,
+                                                    linalg.DILU_RELAXATION, 1e-300, iterations)
+    assert done == iterations and not converged and residual == -1.0
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def test_dilu_falls_back_to_ssor_where_its_diagonal_is_not_positive():
+    """An SPD matrix that is not an M-matrix (all off-diagonal entries +0.9): D~_2 < 0, the solve is SSOR-CG's."""
+    A = sp.csr_matrix(np.full((4, 4), 0.9) + 0.1 * np.eye(4))
+    at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
+    assert not linalg._dilu_diagonal(A.indptr, A.indices, A.data, at, linalg.DILU_RELAXATION)[3]
+    b = np.arange(1.0, 5.0)
+    out, ssor = solve_spd(A, b, preconditioner="dilu"), solve_spd(A, b, preconditioner="ssor")
+    assert out.converged and out.residual <= 1e-8
+    np.testing.assert_array_equal(out.x, ssor.x)
+    assert out.iterations == ssor.iterations
 
 
 def test_ssor_halves_jacobi_iterations_on_a_poisson_lattice():
@@ -460,3 +529,24 @@ def test_scatter_rows_is_the_numpy_sequence(shift, clip):
         np.maximum(want, 0.0, out=want)
     got = linalg.scatter_rows(x, row_of, shift, clip)
     assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_auto_takes_dilu_while_the_solves_need_many_iterations():
+    """Below the AMG threshold "auto" is SSOR-CG, and D-ILU-CG from the solve after the mean of the last
+    ten solves exceeded DILU_ABOVE iterations (from zero to 1e-12 on a 40 x 40 grid Laplacian: ~50),
+    back to SSOR when they fall below it (the same system from its solution: 0 iterations)."""
+    A = grid_laplacian(40, shift=0.0)
+    b = np.random.default_rng(12).standard_normal(A.shape[0])
+    solver = SPDSolver("auto", rtol=1e-12, extrapolate=False)
+    first = solver.solve(A, b, np.zeros(A.shape[0]))
+    assert solver._used == "ssor" and first.iterations > linalg.DILU_ABOVE
+    second = solver.solve(A, b, np.zeros(A.shape[0]))
+    assert solver._used == "dilu" and second.converged and second.residual <= 1e-12
+    assert second.iterations < first.iterations
+    for _ in range(10):
+        out = solver.solve(A, b, second.x)
+    assert out.iterations == 0 and solver._used == "ssor"
+    fixed = SPDSolver("ssor", rtol=1e-12)
+    fixed.solve(A, b, np.zeros(A.shape[0]))
+    fixed.solve(A, b, np.zeros(A.shape[0]))
+    assert fixed._used == "ssor"
