@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 import mpsph
 from mpsph.context import StepContext
-from mpsph.linalg import pairwise_matrix
+from mpsph.linalg import LinearSolve, pairwise_matrix
 from mpsph.neighbours import NeighbourSearch
 from mpsph.state import DUMMY, FLUID, WALL, State
 from mpsph_plugins.density_ratio_surface import DensityRatioSurface
@@ -334,3 +334,16 @@ def test_the_isph_right_hand_side_is_the_numpy_expression(source, surface_share)
                                       row_of, int(rows.sum()))
     assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
     assert dirichlet == int(surface[rows].sum())
+
+
+def test_isph_pressure_starts_cg_from_the_last_pressure_unless_asked():
+    """warm_start "last" (the default: ISPH's pressure changes by 13-17% a step, not smoothly) starts CG
+    from the last solution, "extrapolated" from 2 p_{n-1} - p_{n-2} (mpsph.linalg.SPDSolver)."""
+    A = sp.diags([4.0, 4.0, 4.0]).tocsr()
+    for warm_start, start in (("last", [1.0, 1.0, 1.0]), ("extrapolated", [2.0, 2.0, 2.0])):
+        solver = ISPHPressure(warm_start=warm_start)._solver
+        solver._last, solver._before = np.ones(3), np.zeros(3)  # the two solutions before
+        seen = []
+        solver._solve = lambda A, b, x0: seen.append(x0.copy()) or LinearSolve(x0, 0, 0.0, True)
+        solver.solve(A, np.ones(3))
+        np.testing.assert_array_equal(seen[0], start)
