@@ -169,26 +169,6 @@ def test_breakdown_on_indefinite_matrix_reports_not_converged():
             solve_spd(A, np.ones(2), preconditioner=kind)
 
 
-@pytest.mark.parametrize("iterations", [1, 3, 8])
-def test_ssor_cg_is_cg_preconditioned_by_ssor(iterations):
-    """Eisenstat's form gives the iterates of CG preconditioned by M = (D/w + L)(D/w)^-1(D/w + U)
-    (up to round-off: the two differ only in how the products are formed)."""
-    A = linalg._as_csr(with_identity_rows(grid_laplacian(14, shift=0.05), np.arange(0, 196, 13)), 196)
-    n, w = A.shape[0], linalg.SSOR_OMEGA
-    b = np.random.default_rng(9).standard_normal(n)
-    x0 = np.random.default_rng(10).standard_normal(n)
-    D = sp.diags(A.diagonal() / w)
-    lower, upper = (sp.tril(A, -1) + D).tocsr(), (sp.triu(A, 1) + D).tocsr()
-    def apply_inverse(r):
-        return spla.spsolve_triangular(upper, D @ spla.spsolve_triangular(lower, r, lower=True), lower=False)
-    M = spla.LinearOperator((n, n), matvec=apply_inverse, dtype=np.float64)
-    expected, _ = spla.cg(A, b, x0=x0, rtol=1e-300, atol=0.0, maxiter=iterations, M=M)
-    at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
-    x, done, converged, residual = linalg._ssor_pcg(A.indptr, A.indices, A.data, at, b, x0, w, 1e-300, iterations)
-    assert done == iterations and not converged and residual == -1.0  # not measured at the limit
-    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
-
-
 def dilu_diagonal_reference(A: sp.csr_matrix, alpha: float) -> np.ndarray:
     """D~ of the relaxed modified D-ILU from its definition, densely, row by row: M = (D~ + L) D~^-1 (D~ + U),
     D~_i = a_ii - (L D~^-1 U)_ii - alpha (the rest of row i of L D~^-1 U: the fill that D-ILU drops)."""
@@ -225,24 +205,26 @@ def test_dilu_diagonal_keeps_the_diagonal_or_the_row_sums(alpha):
         np.testing.assert_allclose(M.sum(axis=1), A.sum(axis=1).A1, rtol=0, atol=tol)
 
 
+@pytest.mark.parametrize("kind", ["ssor", "dilu"])
 @pytest.mark.parametrize("iterations", [1, 3, 8])
-def test_dilu_cg_is_cg_preconditioned_by_dilu(iterations):
-    """Eisenstat's form with the D-ILU diagonal gives the iterates of CG preconditioned by
-    M = (D~ + L) D~^-1 (D~ + U) (up to round-off)."""
+def test_eisenstat_form_is_cg_preconditioned_by_m(kind, iterations):
+    """Eisenstat's form gives the iterates of CG preconditioned by M = (D~ + L) D~^-1 (D~ + U), D~ = D/omega
+    (SSOR) or the D-ILU diagonal from its definition (up to round-off: the two differ only in how the
+    products are formed)."""
     A = linalg._as_csr(with_identity_rows(grid_laplacian(14, shift=0.05), np.arange(0, 196, 13)), 196)
-    n = A.shape[0]
-    b = np.random.default_rng(19).standard_normal(n)
-    x0 = np.random.default_rng(20).standard_normal(n)
-    Dt = sp.diags(dilu_diagonal_reference(A, linalg.DILU_RELAXATION))
+    n, w, alpha = A.shape[0], linalg.SSOR_OMEGA, linalg.DILU_RELAXATION
+    b = np.random.default_rng(9).standard_normal(n)
+    x0 = np.random.default_rng(10).standard_normal(n)
+    Dt = sp.diags(A.diagonal() / w if kind == "ssor" else dilu_diagonal_reference(A, alpha))
     lower, upper = (sp.tril(A, -1) + Dt).tocsr(), (sp.triu(A, 1) + Dt).tocsr()
     def apply_inverse(r):
         return spla.spsolve_triangular(upper, Dt @ spla.spsolve_triangular(lower, r, lower=True), lower=False)
     M = spla.LinearOperator((n, n), matvec=apply_inverse, dtype=np.float64)
     expected, _ = spla.cg(A, b, x0=x0, rtol=1e-300, atol=0.0, maxiter=iterations, M=M)
     at = linalg._inverse_diagonal(A.indptr, A.indices, A.data)[1]
-    x, done, converged, residual = linalg._dilu_pcg(A.indptr, A.indices, A.data, at, b, x0,
-                                                    linalg.DILU_RELAXATION, 1e-300, iterations)
-    assert done == iterations and not converged and residual == -1.0
+    pcg, parameter = (linalg._ssor_pcg, w) if kind == "ssor" else (linalg._dilu_pcg, alpha)
+    x, done, converged, residual = pcg(A.indptr, A.indices, A.data, at, b, x0, parameter, 1e-300, iterations)
+    assert done == iterations and not converged and residual == -1.0  # not measured at the limit
     np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
 
