@@ -437,12 +437,13 @@ class ISPHPressure(mpsph.PressureSolver):
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
         preconditioner: Literal["auto", "amg", "dilu", "ssor", "jacobi", "none"] = mpsph.param(
             "auto", unit="1", description="CG preconditioner (mpsph.linalg): AMG, D-ILU, SSOR, Jacobi, none, or auto by size")
-        # in flagship runs (t = 0.3 and 0.5 s, blocks of 20 steps alternating in one process) CG needed
-        # 28.6-28.9 iterations a step from the last pressure against 29.7-29.9 from the extrapolated one:
-        # ISPH's pressure changes by 13-17% a step, and not smoothly
-        warm_start: Literal["last", "extrapolated"] = mpsph.param(
-            "last", unit="1", description="CG's start: the last step's pressure, or its linear extrapolation "
-            "from the last two (mpsph.linalg.SPDSolver)")
+        # in flagship runs at l0 = 10 mm (t = 0.3 and 0.5 s, blocks of 20 steps alternating in one process)
+        # CG needed 28.6-28.9 iterations a step from the last pressure against 29.7-29.9 from the
+        # extrapolated one (the pressure changes by 13-17% a step as the front splashes), but at 103,719
+        # particles early in the collapse (AMG-CG) 6.0 against 4.1: the extrapolation stays the default
+        warm_start: Literal["extrapolated", "last"] = mpsph.param(
+            "extrapolated", unit="1", description="CG's start: the linear extrapolation of the last two "
+            "steps' pressures, or the last one (mpsph.linalg.SPDSolver)")
 
     def __init__(self, params=None, **values):
         super().__init__(params, **values)

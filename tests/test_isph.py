@@ -336,12 +336,12 @@ def test_the_isph_right_hand_side_is_the_numpy_expression(source, surface_share)
     assert dirichlet == int(surface[rows].sum())
 
 
-def test_isph_pressure_starts_cg_from_the_last_pressure_unless_asked():
-    """warm_start "last" (the default: ISPH's pressure changes by 13-17% a step, not smoothly) starts CG
-    from the last solution, "extrapolated" from 2 p_{n-1} - p_{n-2} (mpsph.linalg.SPDSolver)."""
+def test_isph_pressure_starts_cg_from_the_extrapolated_or_the_last_pressure():
+    """warm_start "extrapolated" (the default) starts CG from 2 p_{n-1} - p_{n-2}, "last" from the last
+    solution (mpsph.linalg.SPDSolver)."""
     A = sp.diags([4.0, 4.0, 4.0]).tocsr()
     for warm_start, start in (("last", [1.0, 1.0, 1.0]), ("extrapolated", [2.0, 2.0, 2.0])):
-        solver = ISPHPressure(warm_start=warm_start)._solver
+        solver = ISPHPressure(warm_start=warm_start)._solver if warm_start == "last" else ISPHPressure()._solver
         solver._last, solver._before = np.ones(3), np.zeros(3)  # the two solutions before
         seen = []
         solver._solve = lambda A, b, x0: seen.append(x0.copy()) or LinearSolve(x0, 0, 0.0, True)
