@@ -44,8 +44,9 @@ compressibility (1/Pa) of Ikeda et al. 2001 and gamma the relaxation. p = 0 on f
 particles (Dirichlet); fluid and wall particles are unknowns. Without any free-surface particle
 (a closed domain) p is defined up to a constant: the source's mean is removed and the pressure
 shifted so that its minimum is 0. The matrix is symmetric positive
-definite and solved by preconditioned CG (``preconditioner``: by default D-ILU for the small systems,
-AMG for the large ones, mpsph.linalg), warm-started from the last pressures.
+definite and solved by preconditioned CG (``preconditioner``: by default SSOR for the small systems,
+D-ILU while their solves need many iterations, AMG for the large ones; mpsph.linalg), warm-started
+from the last pressures.
 Correction: u^{n+1} = u* - dt (1/rho) <grad p>, r^{n+1} = r* + dt (u^{n+1} - u*).
 Collision (``collision``, the textbook code's): at x*, before the free-surface detection, each pair of
 particles closer than collision_distance that approach each other loses (1 + restitution) of the
@@ -321,7 +322,8 @@ class MPSPressurePoisson(mpsph.PressureSolver):
         max_iterations: int = mpsph.param(1000, unit="1", gt=0, description="CG iteration limit per step")
         preconditioner: Literal["auto", "amg", "dilu", "ssor", "jacobi", "none"] = mpsph.param(
             "auto", unit="1", description="CG preconditioner: smoothed-aggregation AMG (pyamg), D-ILU, SSOR, Jacobi, "
-            "none, or auto (D-ILU below mpsph.linalg.AUTO_AMG_THRESHOLD unknowns, AMG above)")
+            "none, or auto (SSOR below mpsph.linalg.AUTO_AMG_THRESHOLD unknowns, or D-ILU while the solves need "
+            "over mpsph.linalg.DILU_ABOVE iterations; AMG above)")
         collision: bool = mpsph.param(True, unit="1", description="inelastic collision of particles closer than collision_distance")
 
     def __init__(self, params=None, **values):
