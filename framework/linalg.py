@@ -31,6 +31,7 @@ Two back ends:
 from __future__ import annotations
 
 import types
+from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -610,7 +611,7 @@ class SPDSolver:
         self._age = 0
         self._base_iterations = 0
         self._last: np.ndarray | None = None
-        self._recent: list[int] = []  # the iterations of the last ten solves ("auto": SSOR or D-ILU)
+        self._recent: deque[int] = deque(maxlen=10)  # the iterations of the last ten solves ("auto": SSOR or D-ILU)
         self._used: str | None = None  # the preconditioner of the last solve
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None) -> LinearSolve:
@@ -636,12 +637,12 @@ class SPDSolver:
                 self._build(A)
                 self._base_iterations = max(out.iterations, 1)
         self._before, self._last = self._last, out.x
-        self._recent = self._recent[-9:] + [out.iterations]
+        self._recent.append(out.iterations)
         return out
 
     def _solve(self, A, b, x0) -> LinearSolve:
         kind = self._active
-        if kind == "ssor" and self.kind == "auto" and sum(self._recent) > DILU_ABOVE * max(len(self._recent), 1):
+        if kind == "ssor" and self.kind == "auto" and sum(self._recent) > DILU_ABOVE * len(self._recent):
             kind = "dilu"
         self._used = kind
         if kind == "amg":
