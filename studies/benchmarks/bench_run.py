@@ -10,7 +10,9 @@ whole run ("one method's full run to t = 0.6 s"), where the front spreads, the l
 every 20 steps or so and the solve takes more iterations. This script runs each method of the
 flagship study at one spacing through ``mpsph.runner.run_case`` exactly as ``mpsph run`` does
 (snapshots written, metrics sampled, guards on; figures off), each in a fresh process with numba's
-cache warm, ``--jobs`` at a time (a study run's ``-j``), and writes ``<out>/run.{md,json}``:
+cache warm (each method first takes ``WARM_STEPS`` steps on one thread and as many on all, in a process
+of its own: on a new installation that compiles what the run calls, which is then loaded from the
+cache instead of being timed as part of the run), ``--jobs`` at a time (a study run's ``-j``), and writes ``<out>/run.{md,json}``:
 wall-clock seconds of the run, microseconds per particle-step in all and per stage of the time
 loop, pressure-solve iterations per step, neighbour-list rebuilds, and the front at 0.6 s (so that
 a faster run can be checked to give the same answer). Nothing here asserts a time; timings on a
@@ -47,11 +49,43 @@ print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int
                   "stage_seconds": case["stage_seconds"], "solver": case["solver"]}))
 """
 
+# Fills numba's cache for one method: the step's kernels on one thread and on all (a run's thread tuner
+# tries both, and some stages call serial kernels on one thread only), the guards' full check included
+# (every 10th step in the flagship study).
+WARM_STEPS = 12
+WARM = """
+import sys
+import numba
+from mpsph.registry import default_registry
+from mpsph.runner import build_method
+from mpsph.simulation import Simulation
+from mpsph.study import load_study
+reg = default_registry()
+study = load_study(sys.argv[1], reg)
+scene = study.scene.create(reg).build(float(sys.argv[3]))
+sim = Simulation(scene, density=study.fluid.density, rheology=study.fluid.rheology.create(reg),
+                 method=build_method(study.methods[sys.argv[2]], reg), dt=study.time.dt, end=1e9,
+                 guards=study.time.guards)
+for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+    numba.set_num_threads(threads)
+    for _ in range(int(sys.argv[4])):
+        sim.advance(1e9)
+"""
+
+
+def warm_cache(study: Path, method: str, spacing: float) -> None:
+    """Take :data:`WARM_STEPS` steps of the method on one thread and on all, in a process of its own."""
+    proc = subprocess.run([sys.executable, "-c", WARM, str(study), method, str(spacing), str(WARM_STEPS)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:  # the timed run will fail too, and report why
+        print(f"{method}: the warm-up failed ({proc.stderr.strip().splitlines()[-1:]})", file=sys.stderr)
+
 
 def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
     from host_speed import reference_ms
     from mpsph.threads import threads_per_worker
 
+    warm_cache(study, method, spacing)
     host = reference_ms()  # the host's speed just before the run (host_speed.py)
 
     env = dict(os.environ)
