@@ -55,17 +55,13 @@ print(json.dumps({"row": {k: v for k, v in out.row.items() if isinstance(v, (int
 WARM_STEPS = 12
 WARM = """
 import sys
+sys.path.insert(0, sys.argv[5])
 import numba
+from bench_flagship import _simulation
 from mpsph.registry import default_registry
-from mpsph.runner import build_method
-from mpsph.simulation import Simulation
 from mpsph.study import load_study
 reg = default_registry()
-study = load_study(sys.argv[1], reg)
-scene = study.scene.create(reg).build(float(sys.argv[3]))
-sim = Simulation(scene, density=study.fluid.density, rheology=study.fluid.rheology.create(reg),
-                 method=build_method(study.methods[sys.argv[2]], reg), dt=study.time.dt, end=1e9,
-                 guards=study.time.guards)
+_, sim = _simulation(load_study(sys.argv[1], reg), reg, sys.argv[2], float(sys.argv[3]))
 for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
     numba.set_num_threads(threads)
     for _ in range(int(sys.argv[4])):
@@ -73,12 +69,19 @@ for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
 """
 
 
+def _last_line(proc: subprocess.CompletedProcess) -> str:
+    """The last line a failed child process wrote to stderr, or its exit code."""
+    err = proc.stderr.strip()
+    return err.splitlines()[-1] if err else f"exit code {proc.returncode}"
+
+
 def warm_cache(study: Path, method: str, spacing: float) -> None:
-    """Take :data:`WARM_STEPS` steps of the method on one thread and on all, in a process of its own."""
-    proc = subprocess.run([sys.executable, "-c", WARM, str(study), method, str(spacing), str(WARM_STEPS)],
+    """Take :data:`WARM_STEPS` steps of the method on one thread and on all, in a process of its own
+    (the case as ``bench_flagship.py`` builds it)."""
+    proc = subprocess.run([sys.executable, "-c", WARM, str(study), method, str(spacing), str(WARM_STEPS), str(HERE)],
                           capture_output=True, text=True)
     if proc.returncode != 0:  # the timed run will fail too, and report why
-        print(f"{method}: the warm-up failed ({proc.stderr.strip().splitlines()[-1:]})", file=sys.stderr)
+        print(f"{method}: the warm-up failed ({_last_line(proc)})", file=sys.stderr)
 
 
 def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
@@ -95,8 +98,7 @@ def run_one(study: Path, method: str, spacing: float, jobs: int = 1) -> dict:
         proc = subprocess.run([sys.executable, "-c", ONE, str(study), method, str(spacing), tmp],
                               capture_output=True, text=True, env=env)
     if proc.returncode != 0:
-        last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
-        return {"method": method, "status": f"failed: {last}", "host_reference_ms": host}
+        return {"method": method, "status": f"failed: {_last_line(proc)}", "host_reference_ms": host}
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     row = got["row"]
     per = 1e6 / (row["steps"] * row["particles"])
